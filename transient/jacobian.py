@@ -1,0 +1,123 @@
+"""Finite-difference Jacobians of the operator, compiled with numba.
+
+The operator couples each cell only to its two neighbours (the wall values depend on the
+two cells next to the wall), so in load mode the Jacobian is block-tridiagonal with 2×2
+blocks and three colour groups of cells give it in 6 evaluations. In volume mode the
+load N couples all cells, and the Jacobian is computed dense.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .operator import evaluate
+
+jit = nb.njit(cache=True, error_model="numpy")
+
+
+@jit
+def block_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
+    """J[vi, vj, i, k] = ∂F_vi[i]/∂x_vj[i+k−1] (vars: 0 = u, 1 = ln T); also returns F (2, K)."""
+    K = u.size
+    F = np.empty((2, K))
+    Fp = np.empty((2, K))
+    evaluate(u, w, dm, N, Ndot, Ub, Ut, P, F[0], F[1], D)
+    J = np.zeros((2, 2, K, 3))
+    up = u.copy()
+    wp = w.copy()
+    for v in range(2):
+        for r in range(3):
+            hs = np.zeros(K)
+            for j in range(r, K, 3):
+                if v == 0:
+                    h = 1e-7 * max(abs(u[j]), uscale)
+                    up[j] = u[j] + h
+                    hs[j] = up[j] - u[j]
+                else:
+                    h = 1e-7 * max(abs(w[j]), 1.0)
+                    wp[j] = w[j] + h
+                    hs[j] = wp[j] - w[j]
+            evaluate(up, wp, dm, N, Ndot, Ub, Ut, P, Fp[0], Fp[1], D)
+            for j in range(r, K, 3):
+                for i in range(max(j - 1, 0), min(j + 2, K)):
+                    for vi in range(2):
+                        J[vi, v, i, j - i + 1] = (Fp[vi, i] - F[vi, i]) / hs[j]
+                if v == 0:
+                    up[j] = u[j]
+                else:
+                    wp[j] = w[j]
+    evaluate(u, w, dm, N, Ndot, Ub, Ut, P, F[0], F[1], D)  # leave D for the base state
+    return J, F
+
+
+@jit
+def dense_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
+    """Dense J (2K × 2K, block order [u, ln T]) and F (2, K)."""
+    K = u.size
+    F = np.empty((2, K))
+    Fp = np.empty((2, K))
+    evaluate(u, w, dm, N, Ndot, Ub, Ut, P, F[0], F[1], D)
+    J = np.zeros((2 * K, 2 * K))
+    up = u.copy()
+    wp = w.copy()
+    for v in range(2):
+        for j in range(K):
+            if v == 0:
+                h = 1e-7 * max(abs(u[j]), uscale)
+                up[j] = u[j] + h
+                hh = up[j] - u[j]
+            else:
+                h = 1e-7 * max(abs(w[j]), 1.0)
+                wp[j] = w[j] + h
+                hh = wp[j] - w[j]
+            evaluate(up, wp, dm, N, Ndot, Ub, Ut, P, Fp[0], Fp[1], D)
+            for i in range(K):
+                J[i, v * K + j] = (Fp[0, i] - F[0, i]) / hh
+                J[K + i, v * K + j] = (Fp[1, i] - F[1, i]) / hh
+            up[j] = u[j]
+            wp[j] = w[j]
+    evaluate(u, w, dm, N, Ndot, Ub, Ut, P, F[0], F[1], D)
+    return J, F
+
+
+def block_to_banded(J: np.ndarray) -> np.ndarray:
+    """Banded storage (l = u = 3) of the interleaved ordering x = [u0, w0, u1, w1, …]."""
+    K = J.shape[2]
+    n = 2 * K
+    ab = np.zeros((7, n))
+    for vi in range(2):
+        for vj in range(2):
+            for k in range(3):
+                i = np.arange(K)
+                j = i + k - 1
+                m = (j >= 0) & (j < K)
+                rows = 2 * i[m] + vi
+                cols = 2 * j[m] + vj
+                ab[3 + rows - cols, cols] = J[vi, vj, i[m], k]
+    return ab
+
+
+def block_to_sparse(J: np.ndarray):
+    """scipy.sparse CSC matrix of the block order x = [u0 … u_{K−1}, w0 … w_{K−1}]."""
+    import scipy.sparse as sp
+
+    K = J.shape[2]
+    rows, cols, vals = [], [], []
+    i = np.arange(K)
+    for vi in range(2):
+        for vj in range(2):
+            for k in range(3):
+                j = i + k - 1
+                m = (j >= 0) & (j < K)
+                rows.append(vi * K + i[m])
+                cols.append(vj * K + j[m])
+                vals.append(J[vi, vj, i[m], k])
+    return sp.csc_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(2 * K, 2 * K)
+    )
+
+
+def sparsity_pattern(K: int):
+    """Sparsity of the load-mode Jacobian in block order (for scipy's jac_sparsity)."""
+    return block_to_sparse(np.ones((2, 2, K, 3)))

@@ -1,0 +1,346 @@
+"""Steady fully developed plane shear: the paper's §3 boundary-value problem.
+
+The steady state is the zero of the same finite-volume operator the transient solver
+integrates (:mod:`transient.operator`), with the Coulomb signs fixed to the physical
+branch of forward shear instead of smoothed. It is found by Newton's method on the
+block-tridiagonal system (banded LU, :func:`scipy.linalg.solve_banded`), falling back to
+pseudo-transient continuation when Newton alone does not converge from the guess.
+Sharing the operator is deliberate: the cross-check then isolates the time integration,
+the steady-state detection and the yield dynamics, while the discretisation itself is
+checked by the analytic limit, grid convergence and the paper's numbers.
+
+``points`` is the number of cells (finite volumes of equal mass); quantities are SI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import solve_banded, lu_factor, lu_solve
+from scipy.optimize import brentq
+
+from . import operator as op
+from .closures import f1, f2, f5, Nf
+from .jacobian import block_jacobian, block_to_banded, dense_jacobian
+from .model import STEADY_PHYSICS, Physics, param_vector
+from .params import Material
+
+
+class NoSolution(RuntimeError):
+    """The requested steady state does not exist or could not be found; the message says why."""
+
+
+@dataclass
+class SteadyResult:
+    """A steady state (SI). Profiles are cell-centred, ordered from the upper plate down."""
+
+    S: float  # shear stress on the upper plate, Pa
+    N: float  # normal load, Pa
+    H: float  # height of the sample (locked layer + shear layer), m
+    M_T: float  # total mass per area, kg/m²
+    M_s: float  # shearing mass per area, kg/m²
+    Delta: float  # shear-layer thickness, m
+    nu_mean: float
+    u_L: float
+    converged: bool
+    y: np.ndarray = field(repr=False)  # height above the bottom of the shear layer, m
+    u: np.ndarray = field(repr=False)
+    T: np.ndarray = field(repr=False)
+    nu: np.ndarray = field(repr=False)
+    pc_ratio: np.ndarray = field(repr=False)  # p_c / σ_yy
+    wall: dict = field(default_factory=dict, repr=False)
+    w: np.ndarray = field(default=None, repr=False)  # ln T, for continuation
+    points: int = 0
+    iterations: int = 0
+
+    def as_json(self) -> dict:
+        keys = ("S", "N", "H", "M_T", "M_s", "Delta", "nu_mean", "u_L", "converged")
+        out = {k: (bool(getattr(self, k)) if k == "converged" else float(getattr(self, k))) for k in keys}
+        out["points"] = self.points
+        out["wall"] = {k: float(v) for k, v in self.wall.items()}
+        return out
+
+
+# ----------------------------------------------------------------------------------
+# analytic limit (3.10)–(3.13): g = 0, e_w = 1, no slip
+
+def analytic_limit(mat: Material, u_L: float, *, N: float | None = None, H: float | None = None,
+                   M: float | None = None) -> dict:
+    """Uniform state of the paper's analytic limit (g = 0, e_w = 1, no slip), SI.
+
+    Give N (load mode; M defaults to M_T) or H (volume mode). Returns ν, T (m²/s²), S, N,
+    H and S/N from (3.10)–(3.13): T = (d γ)² f2/f5 with γ = u_L/H, ρ_p f1 T + N_f = N.
+    """
+    M = mat.M_T if M is None else M
+    eta, a, nu0 = mat.eta, mat.alpha, mat.nu0
+
+    def T_of(nu, Hh):
+        gam = u_L / Hh
+        return (mat.d * gam) ** 2 * f2(nu, eta, a, nu0) / f5(nu, eta, nu0)
+
+    def nf(nu):
+        return Nf(nu, mat.Fr, mat.n, nu0, mat.nu_min, mat.m_onset)
+
+    if N is not None:
+        def F(nu):
+            Hh = M / (mat.rho_p * nu)
+            return math.log(mat.rho_p * f1(nu, eta, nu0) * T_of(nu, Hh) + nf(nu)) - math.log(N)
+        nu = brentq(F, 1e-6, nu0 * (1 - 1e-15), xtol=1e-15, rtol=1e-15)
+        H = M / (mat.rho_p * nu)
+    elif H is not None:
+        nu = M / (mat.rho_p * H)
+        if not 0 < nu < nu0:
+            raise NoSolution(f"mean solids fraction {nu:.4g} outside (0, nu0)")
+        N = mat.rho_p * f1(nu, eta, nu0) * T_of(nu, H) + nf(nu)
+    else:
+        raise ValueError("give N or H")
+    T = T_of(nu, H)
+    gam = u_L / H
+    S = mat.rho_p * mat.d * math.sqrt(T) * f2(nu, eta, a, nu0) * gam + nf(nu) * mat.sin_phi
+    return {"nu": nu, "T": T, "S": S, "N": N, "H": H, "S_over_N": S / N, "M": M}
+
+
+# ----------------------------------------------------------------------------------
+# Newton / pseudo-transient continuation on the discrete steady equations
+
+class _Problem:
+    """The discrete steady equations for one configuration (mass M in K cells)."""
+
+    def __init__(self, mat, physics, K, M, N, u_L, bottom, volume, H_target):
+        self.mat = mat
+        self.K = K
+        self.M = M
+        self.dm = M / K
+        self.N = N
+        self.u_L = u_L
+        self.volume = volume
+        self.P = param_vector(mat, physics, bottom=bottom, volume=volume, H_target=H_target or 0.0)
+        if volume:
+            self.P[op.N_LAST] = N if N else 0.0
+        self.D = op.new_diag(K)
+        self.uscale = max(u_L, 1e-3)
+
+    def F(self, u, w):
+        du = np.empty(self.K)
+        dw = np.empty(self.K)
+        ok = op.evaluate(u, w, self.dm, self.N, 0.0, self.u_L, 0.0, self.P, du, dw, self.D)
+        return du, dw, ok
+
+    def step(self, u, w, inv_dt):
+        """Newton (inv_dt = 0) or implicit-Euler (inv_dt > 0) correction (δu, δw), and F."""
+        K = self.K
+        if self.volume:
+            J, F = dense_jacobian(u, w, self.dm, self.N, 0.0, self.u_L, 0.0, self.P, self.D, self.uscale)
+            A = inv_dt * np.eye(2 * K) - J
+            if not np.all(np.isfinite(A)):
+                return None, F
+            try:
+                x = lu_solve(lu_factor(A), np.concatenate([F[0], F[1]]))
+            except (ValueError, np.linalg.LinAlgError):
+                return None, F
+            return (x[:K], x[K:]), F
+        J, F = block_jacobian(u, w, self.dm, self.N, 0.0, self.u_L, 0.0, self.P, self.D, self.uscale)
+        ab = -block_to_banded(J)
+        ab[3] += inv_dt
+        if not np.all(np.isfinite(ab)):
+            return None, F
+        rhs = np.empty(2 * K)
+        rhs[0::2] = F[0]
+        rhs[1::2] = F[1]
+        try:
+            x = solve_banded((3, 3), ab, rhs, check_finite=False)
+        except (ValueError, np.linalg.LinAlgError):
+            return None, F
+        return (x[0::2], x[1::2]), F
+
+    def norm(self, du, dw):
+        return max(np.max(np.abs(du)) / self.uscale, np.max(np.abs(dw)))
+
+
+def _solve(prob: _Problem, u, w, tol=1e-11, maxit=60):
+    """Damped Newton; on failure pseudo-transient continuation from the same guess."""
+    u0, w0 = u.copy(), w.copy()
+    it_total = 0
+    # pure Newton with step-size control on the natural norm
+    ok = False
+    for it in range(maxit):
+        it_total += 1
+        st, F = prob.step(u, w, 0.0)
+        if st is None:
+            break
+        du, dw = st
+        nrm = prob.norm(du, dw)
+        if not math.isfinite(nrm):
+            break
+        lam = min(1.0, 3.0 / max(np.max(np.abs(dw)), 1e-300))
+        u = u + lam * du
+        w = w + lam * dw
+        if nrm * lam < tol and lam == 1.0:
+            ok = True
+            break
+    if ok:
+        _, _, eok = prob.F(u, w)
+        if eok:
+            return u, w, True, it_total
+    # pseudo-transient continuation (implicit Euler with a growing step) from the guess
+    u, w = u0.copy(), w0.copy()
+    inv_dt = 1e3
+    for it in range(2000):
+        it_total += 1
+        st, F = prob.step(u, w, inv_dt)
+        if st is None or not (np.all(np.isfinite(st[0])) and np.all(np.isfinite(st[1]))):
+            inv_dt *= 10.0
+            if inv_dt > 1e14:
+                break
+            continue
+        du, dw = st
+        if np.max(np.abs(dw)) > 1.0:
+            inv_dt *= 4.0
+            continue
+        un, wn = u + du, w + dw
+        _, _, eok = prob.F(un, wn)
+        if not eok:
+            inv_dt *= 4.0
+            continue
+        u, w = un, wn
+        nrm = prob.norm(du, dw)
+        inv_dt = inv_dt / 3.0
+        if inv_dt < 1e-12:
+            inv_dt = 0.0
+        if inv_dt == 0.0 and nrm < tol:
+            return u, w, True, it_total
+    return u, w, False, it_total
+
+
+def _guess(mat: Material, physics: Physics, K: int, M: float, N: float, u_L: float, H: float | None):
+    """Uniform-temperature guess from the analytic limit at the mean overburden, linear u."""
+    g = mat.g if physics.gravity else 0.0
+    sig = N + 0.5 * g * M
+    try:
+        if H is not None:
+            al = analytic_limit(mat, u_L, H=H, M=M)
+        else:
+            al = analytic_limit(mat, u_L, N=sig, M=M)
+        T = al["T"]
+    except Exception:
+        T = (0.1 * u_L) ** 2
+    T = max(T, 1e-8)
+    frac = (np.arange(K) + 0.5) / K  # from the top (0) to the bottom (1)
+    u = u_L * (0.1 + 0.8 * frac)
+    w = np.full(K, math.log(T))
+    return u, w
+
+
+def _result(prob: _Problem, u, w, ok, its, mat: Material) -> SteadyResult:
+    du, dw, eok = prob.F(u, w)
+    D = prob.D
+    K = prob.K
+    sc = D[op.R_SCAL]
+    N = sc[op.S_N]
+    H = sc[op.S_H]
+    S = -D[op.R_TAU, 0]
+    sig = N + mat.g * (np.arange(K) + 0.5) * prob.dm * (prob.P[op.GRAV] > 0)
+    wall = {
+        "u_top": sc[op.S_UWT], "T_top": sc[op.S_TWT], "u_bottom": sc[op.S_UWB], "T_bottom": sc[op.S_TWB],
+        "slip_top": sc[op.S_UWT], "slip_bottom": prob.u_L - sc[op.S_UWB],
+        "dudy_bottom": D[op.R_GAMMA, K], "dudy_top": D[op.R_GAMMA, 0],
+        "q_top": D[op.R_Q, 0], "q_bottom": D[op.R_Q, K],
+        "D_top": sc[op.S_DT], "W_top": sc[op.S_WT], "D_bottom": sc[op.S_DB], "W_bottom": sc[op.S_WB],
+        "tau_spread": float(np.ptp(D[op.R_TAU, : K + 1])),
+    }
+    return SteadyResult(
+        S=S, N=N, H=H, M_T=prob.M, M_s=prob.M, Delta=H, nu_mean=prob.M / (mat.rho_p * H), u_L=prob.u_L,
+        converged=bool(ok and eok and np.all(np.isfinite(u)) and np.all(np.isfinite(w))),
+        y=D[op.R_Y, :K].copy(), u=u.copy(), T=np.exp(w), nu=D[op.R_NU, :K].copy(),
+        pc_ratio=D[op.R_PC, :K] / sig, wall=wall, w=w.copy(), points=K, iterations=its,
+    )
+
+
+def solve_layer(mat: Material, u_L: float, *, M: float, N: float | None = None, H: float | None = None,
+                points: int = 41, physics: Physics = STEADY_PHYSICS, bottom: str = "plate",
+                guess: SteadyResult | None = None, raise_on_failure: bool = True) -> SteadyResult:
+    """Steady shear of a layer of mass M (kg/m²) under the load N (Pa) or at the height H (m).
+
+    bottom = "plate" for the driven lower plate, "interface" for the surface of a locked
+    layer moving with it (partial shearing). With H given the load N is computed.
+    """
+    if points < 3:
+        raise ValueError(f"parameter 'points' = {points} is outside the allowed range >= 3")
+    if u_L <= 0:
+        raise NoSolution(f"steady shear needs u_L > 0 (got {u_L} m/s)")
+    volume = H is not None
+    if not volume and (N is None or N <= 0):
+        raise ValueError(f"parameter 'N' = {N!r} Pa is outside the allowed range > 0")
+    if volume:
+        nu_m = M / (mat.rho_p * H)
+        if not 0 < nu_m < mat.nu0:
+            raise NoSolution(f"mean solids fraction {nu_m:.4f} is outside (0, nu0 = {mat.nu0})")
+    K = points
+    Nguess = N if N is not None else (guess.N if guess is not None else None)
+    if Nguess is None and volume:
+        al = analytic_limit(mat, u_L, H=H, M=M)
+        Nguess = max(al["N"], 1.0)
+    prob = _Problem(mat, physics, K, M, Nguess, u_L, bottom, volume, H)
+    if guess is not None and guess.points == K:
+        u = guess.u * (u_L / guess.u_L)
+        w = guess.w.copy()
+    else:
+        u, w = _guess(mat, physics, K, M, Nguess, u_L, H)
+    u, w, ok, its = _solve(prob, u, w)
+    res = _result(prob, u, w, ok, its, mat)
+    if raise_on_failure and not res.converged:
+        raise NoSolution("the steady Newton iteration did not converge")
+    return res
+
+
+def solve_complete(mat: Material, u_L: float, *, N: float | None = None, H: float | None = None,
+                   nu_mean: float | None = None, points: int = 41, physics: Physics = STEADY_PHYSICS,
+                   guess: SteadyResult | None = None) -> SteadyResult:
+    """Complete shearing of the whole sample M_T: constant load (N given) or constant volume
+    (H or the mean solids fraction ν̄ given, N computed)."""
+    if nu_mean is not None:
+        if not 0 < nu_mean < mat.nu0:
+            raise ValueError(f"parameter 'nu_mean' = {nu_mean} is outside the allowed range (0, nu0 = {mat.nu0})")
+        H = mat.M_T / (mat.rho_p * nu_mean)
+    return solve_layer(mat, u_L, M=mat.M_T, N=N, H=H, points=points, physics=physics, guess=guess)
+
+
+# ----------------------------------------------------------------------------------
+# terminus of complete shearing
+
+def terminus(mat: Material, nu_mean: float, *, points: int = 41, physics: Physics = STEADY_PHYSICS,
+             uL_start: float | None = None) -> dict:
+    """Least u_L (m/s) for which complete shearing exists at mean solids fraction ν̄:
+    the shear rate ∂u/∂y at the lower plate reaches zero there. Returns uL_min, N, S."""
+    H = mat.M_T / (mat.rho_p * nu_mean)
+    u = uL_start if uL_start is not None else 20.0 * mat.sqrt_gd
+    cache: dict[float, SteadyResult] = {}
+    last = [None]
+
+    def G(uL):
+        r = solve_layer(mat, uL, M=mat.M_T, H=H, points=points, physics=physics, guess=last[0],
+                        raise_on_failure=True)
+        last[0] = r
+        cache[uL] = r
+        return r.wall["dudy_bottom"]
+
+    g_hi = G(u)
+    if g_hi >= 0:
+        raise NoSolution(f"complete shearing at nu_mean = {nu_mean} has a reversed shear rate even at u_L = {u:.3g} m/s")
+    lo = u
+    for _ in range(60):
+        lo_new = lo * 0.85
+        g_lo = G(lo_new)
+        if g_lo >= 0:
+            hi, lo = lo, lo_new
+            break
+        lo = lo_new
+    else:
+        raise NoSolution("terminus not bracketed")
+    # continuation from the dense side keeps the guesses close
+    uL = brentq(G, lo, hi, xtol=1e-10, rtol=1e-10)
+    r = cache.get(uL) or solve_layer(mat, uL, M=mat.M_T, H=H, points=points, physics=physics, guess=last[0])
+    return {"uL_min": uL, "nu_mean": nu_mean, "N": r.N, "S": r.S, "H": r.H, "M_T": mat.M_T,
+            "converged": r.converged, "result": r}
