@@ -31,7 +31,7 @@ def block_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
             hs = np.zeros(K)
             for j in range(r, K, 3):
                 if v == 0:
-                    h = 1e-7 * max(abs(u[j]), uscale)
+                    h = 1e-8 * max(abs(u[j]), uscale)
                     up[j] = u[j] + h
                     hs[j] = up[j] - u[j]
                 else:
@@ -64,7 +64,7 @@ def dense_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
     for v in range(2):
         for j in range(K):
             if v == 0:
-                h = 1e-7 * max(abs(u[j]), uscale)
+                h = 1e-8 * max(abs(u[j]), uscale)
                 up[j] = u[j] + h
                 hh = up[j] - u[j]
             else:

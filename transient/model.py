@@ -39,8 +39,8 @@ class Physics:
     gradnu_flux: bool = True
     compression: bool = True
     T_floor: float = 1e-10
-    eps_shear: float = 1e-3
-    eps_slip: float = 1e-6
+    eps_shear: float = 0.05
+    eps_slip: float = 5e-5
 
     def __post_init__(self):
         if not (self.T_floor >= 0 and math.isfinite(self.T_floor)):

@@ -176,21 +176,136 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out):
     out[6] = Dw
     out[7] = Ww
     out[8] = Gu
+    # magnitudes of the terms, for a convergence test at the level of round-off
+    out[9] = abs(mu * Gu) + nfw * (P[SINPHI] + tand) + abs(Cw * slip) + 1e-300
+    out[10] = abs(q) + Dw + Ww + 1e-300
+
+
+@jit
+def _r1_at(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r):
+    # oriented so that it decreases with u_w at either wall
+    _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+    return -r[0] if top else r[0]
+
+
+@jit
+def _solve_u(lw, top, U, sig, f1v, f2v, y1, y2, P, r, uscale):
+    """u_w solving the shear condition at fixed ln T_w: the residual is strictly decreasing
+    in u_w, so a bracket is expanded and closed by the Illinois method."""
+    if P[SW_SLIP] < 0.5:
+        return U
+    a = min(U, f1v[0])
+    b = max(U, f1v[0])
+    span = max(b - a, 1e-6 * uscale)
+    a -= span
+    b += span
+    fa = _r1_at(a, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+    fb = _r1_at(b, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+    for k in range(60):
+        if fa >= 0.0:
+            break
+        a -= span
+        span *= 2.0
+        fa = _r1_at(a, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+    for k in range(60):
+        if fb <= 0.0:
+            break
+        b += span
+        span *= 2.0
+        fb = _r1_at(b, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+    side = 0
+    c = 0.5 * (a + b)
+    for k in range(200):
+        c = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
+        if not (a < c < b):
+            c = 0.5 * (a + b)
+        fc = _r1_at(c, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+        if fc == 0.0 or (b - a) < 1e-15 * uscale:
+            break
+        if fc > 0.0:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        if abs(fc) <= 1e-13 * r[9]:
+            break
+    return c
+
+
+@jit
+def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale):
+    """Robust fallback: nested one-dimensional bracketed solves, u_w inside ln T_w."""
+    r = np.empty(11)
+    l0 = math.log(max(f1v[1], 1e-300))
+    a = l0 - 1.0
+    b = l0 + 1.0
+    o = -1.0 if top else 1.0  # orient the energy residual to increase with T_w
+    ua = _solve_u(a, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+    fa = o * r[1]
+    ub = _solve_u(b, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+    fb = o * r[1]
+    for k in range(100):
+        if fa <= 0.0 or a < -690.0:
+            break
+        a -= 4.0
+        ua = _solve_u(a, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+        fa = o * r[1]
+    for k in range(100):
+        if fb >= 0.0 or b > 50.0:
+            break
+        b += 4.0
+        ub = _solve_u(b, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+        fb = o * r[1]
+    if not (fa <= 0.0 <= fb):
+        return ua, math.exp(a), False
+    side = 0
+    c = 0.5 * (a + b)
+    uc = ua
+    for k in range(200):
+        c = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
+        if not (a < c < b):
+            c = 0.5 * (a + b)
+        uc = _solve_u(c, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+        fc = o * r[1]
+        if fc == 0.0 or (b - a) < 1e-14:
+            break
+        if fc < 0.0:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        if abs(fc) <= 1e-12 * r[10]:
+            break
+    _wall_residual(uc, c, top, U, sig, f1v, f2v, y1, y2, P, res)
+    ok = abs(res[0]) <= 1e-9 * res[9] and abs(res[1]) <= 1e-9 * res[10]
+    return uc, math.exp(c), ok
 
 
 @jit
 def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
     """Solve the wall conditions for (u_w, ln T_w); fills ``res`` (see _wall_residual) and
-    returns (u_w, T_w, ok)."""
+    returns (u_w, T_w, ok). A 2×2 Newton iteration first; where it fails (a nearly
+    discontinuous smoothed Coulomb law, a sudden jump of the wall speed) nested bracketed
+    one-dimensional solves, which always converge because both residuals are monotone."""
     uw = f1v[0]
     lw = math.log(max(f1v[1], 1e-300))
     if P[SW_SLIP] < 0.5:
         uw = U
-    r = np.empty(9)
-    rp = np.empty(9)
+    r = np.empty(11)
+    rp = np.empty(11)
     ok = False
     uscale = max(abs(U), abs(f1v[0]), abs(f2v[0]), 1e-9)
-    for it in range(60):
+    for it in range(30):
         _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
         # Jacobian by differences: the residuals are smooth in (u_w, ln T_w)
         hl = 1e-7
@@ -224,7 +339,12 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
             ok = True
             break
     _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res)
-    return uw, math.exp(lw), ok
+    if not ok:
+        # converged to round-off even if the step test could not resolve it
+        ok = abs(res[0]) <= 1e-10 * res[9] and abs(res[1]) <= 1e-10 * res[10]
+    if ok and math.isfinite(uw) and math.isfinite(lw):
+        return uw, math.exp(lw), True
+    return _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale)
 
 
 @jit
@@ -313,7 +433,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D):
         heat[a] += pw
         heat[b] += pw
     # walls
-    res = np.empty(9)
+    res = np.empty(11)
     c1 = np.empty(3)
     c2 = np.empty(3)
     S = D[R_SCAL]

@@ -1,0 +1,88 @@
+"""Driving histories u_L(t) and N(t): piecewise-linear tables of [t, value] pairs, held after the last point."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from .params import ParameterError
+
+
+@nb.njit(cache=True)
+def value_at(t, tt, vv):
+    """Right-continuous piecewise-linear interpolation (a jump [t0, a], [t0, b] gives b at t0)."""
+    i = np.searchsorted(tt, t, side="right")
+    if i == 0:
+        return vv[0]
+    if i >= tt.size:
+        return vv[-1]
+    dt = tt[i] - tt[i - 1]
+    if dt <= 0.0:
+        return vv[i]
+    return vv[i - 1] + (vv[i] - vv[i - 1]) * (t - tt[i - 1]) / dt
+
+
+@nb.njit(cache=True)
+def slope_at(t, tt, vv):
+    """Right-continuous slope of the piecewise-linear function, unit per second."""
+    i = np.searchsorted(tt, t, side="right")
+    if i == 0 or i >= tt.size:
+        return 0.0
+    dt = tt[i] - tt[i - 1]
+    if dt <= 0.0:
+        return 0.0
+    return (vv[i] - vv[i - 1]) / dt
+
+
+@dataclass(frozen=True)
+class History:
+    """A piecewise-linear function of time (t in s), constant before the first and after the last point.
+
+    ``name`` and ``unit`` only serve error messages and output metadata.
+    """
+
+    t: np.ndarray
+    v: np.ndarray
+    name: str = "value"
+    unit: str = ""
+
+    @classmethod
+    def from_table(cls, table, name: str, unit: str, *, minimum: float | None = None,
+                   strict: bool = False) -> "History":
+        """Build from a number (constant) or a list of [t, value] pairs; validate order and range."""
+        if isinstance(table, (int, float)):
+            table = [[0.0, float(table)]]
+        try:
+            arr = np.asarray(table, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"history '{name}' must be a number or a list of [t, value] pairs") from None
+        if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 1:
+            raise ParameterError(f"history '{name}' must be a list of [t, value] pairs, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(f"history '{name}' contains a non-finite number")
+        if np.any(np.diff(arr[:, 0]) < 0):
+            raise ParameterError(f"history '{name}': times must not decrease")
+        if minimum is not None:
+            bad = arr[:, 1] <= minimum if strict else arr[:, 1] < minimum
+            if np.any(bad):
+                op = ">" if strict else ">="
+                raise ParameterError(
+                    f"history '{name}' value {arr[bad, 1][0]!r} {unit} is outside the allowed range {op} {minimum}"
+                )
+        return cls(arr[:, 0].copy(), arr[:, 1].copy(), name, unit)
+
+    def __call__(self, t: float) -> float:
+        return float(value_at(float(t), self.t, self.v))
+
+    def slope(self, t: float) -> float:
+        """dv/dt on the segment containing t (right-continuous), unit per second."""
+        return float(slope_at(float(t), self.t, self.v))
+
+    def kinks(self) -> np.ndarray:
+        """Times at which the slope changes (where an integrator must restart to keep its order)."""
+        return np.unique(self.t)
+
+    def table(self) -> list[list[float]]:
+        return [[float(a), float(b)] for a, b in zip(self.t, self.v)]

@@ -1,0 +1,166 @@
+"""Genuinely implicit, adaptive time stepping for :class:`~transient.pde.GranularShearPDE` as a py-pde solver.
+
+:class:`BDFSolver` wraps scipy's variable-order BDF (or Radau IIA) stepper, with a
+Newton iteration on the block-tridiagonal Jacobian of the operator (sparse LU). The
+stepper is created once and kept alive across tracker intervals: a tracker time is served
+by the stepper's dense output, so trackers never shorten or reset the steps. At kinks of
+u_L(t) or N(t) the stepper is restarted, so a kink costs no order of accuracy.
+
+Names registered with py-pde: ``"bdf"`` (default) and ``"radau"``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from pde.solvers.base import SolverBase
+from scipy.integrate import BDF, Radau
+
+from . import operator as op
+from .jacobian import block_jacobian, block_to_sparse, dense_jacobian
+
+
+class SolverFailure(RuntimeError):
+    """Time integration could not continue; the message names the failing quantity and time."""
+
+
+class BDFSolver(SolverBase):
+    """Adaptive implicit solver (scipy BDF/Radau, analytic sparsity, persistent across trackers)."""
+
+    name = "bdf"
+    method = "BDF"
+
+    def __init__(self, pde, *, rtol: float = 1e-6, atol_u: float = 1e-8, atol_lnT: float = 1e-6,
+                 max_step: float = math.inf, first_step: float | None = None, backend: str = "numpy"):
+        """
+        Args:
+            pde: the :class:`~transient.pde.GranularShearPDE`
+            rtol: relative tolerance of the local error
+            atol_u: absolute tolerance on u, m/s
+            atol_lnT: absolute tolerance on ln T (a relative tolerance on T)
+            max_step: largest step, s
+            first_step: first step, s (default: scipy's estimate)
+        """
+        super().__init__(pde, backend=backend)
+        self.rtol = rtol
+        self.atol_u = atol_u
+        self.atol_lnT = atol_lnT
+        self.max_step = max_step
+        self.first_step = first_step
+        self._ode = None
+
+    # ------------------------------------------------------------------------------
+    def _functions(self, K: int):
+        pde = self.pde
+        dm = pde.M / K
+        D = op.new_diag(K)
+        P = pde.P.copy()
+        uscale = max(float(np.max(np.abs(pde.u_L.v))), 1e-3)
+        stats = self.info
+        volume = pde.mode == "volume"
+
+        def fun(t, y):
+            stats["nfev"] += 1
+            u = y[:K]
+            w = y[K:]
+            out = np.empty(2 * K)
+            ok = op.evaluate(u, w, dm, pde.N(t), pde.N.slope(t), pde.u_L(t), 0.0, P, out[:K], out[K:], D)
+            if not ok:
+                stats["failed_evaluations"] += 1
+                out[:] = np.nan
+            return out
+
+        def jac(t, y):
+            stats["njev"] += 1
+            u = np.ascontiguousarray(y[:K])
+            w = np.ascontiguousarray(y[K:])
+            args = (u, w, dm, pde.N(t), pde.N.slope(t), pde.u_L(t), 0.0, P, D, uscale)
+            if volume:
+                J, _ = dense_jacobian(*args)
+                return J
+            J, _ = block_jacobian(*args)
+            return block_to_sparse(J)
+
+        return fun, jac
+
+    def make_stepper(self, state, dt=None):
+        """Stepping function advancing ``state`` from t_start to t_end (s); see class docstring."""
+        shape = state.data.shape
+        K = shape[1]
+        self.info.update(dt=None, steps=0, nfev=0, njev=0, nlu=0, restarts=0, failed_evaluations=0,
+                         stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
+                         atol_lnT=self.atol_lnT, wall_time_steps=0.0)
+        fun, jac = self._functions(K)
+        atol = np.concatenate([np.full(K, self.atol_u), np.full(K, self.atol_lnT)])
+        kinks = np.asarray(self.pde.breakpoints(), float)
+        cls = BDF if self.method == "BDF" else Radau
+        first = [self.first_step if self.first_step else (dt if dt else None)]
+        self._ode = None
+
+        def start(t, y):
+            later = kinks[kinks > t + 1e-12 * max(1.0, abs(t))]
+            t_bound = float(later[0]) if later.size else math.inf
+            kw = {}
+            if first[0]:
+                kw["first_step"] = min(first[0], t_bound - t) if math.isfinite(t_bound) else first[0]
+            self._ode = cls(fun, t, y, t_bound, rtol=self.rtol, atol=atol, jac=jac,
+                            max_step=self.max_step, vectorized=False, **kw)
+            self.info["restarts"] += 1
+
+        def stepper(state, t_start, t_end):
+            t0 = time.perf_counter()
+            if self._ode is None:
+                start(t_start, state.data.ravel().copy())
+            ode = self._ode
+            while ode.t < t_end:
+                if ode.status == "finished":
+                    # a kink of the driving: restart so the order is not lost across it
+                    first[0] = ode.step_size if ode.step_size else first[0]
+                    start(ode.t, ode.y.copy())
+                    ode = self._ode
+                msg = ode.step()
+                if ode.status == "failed" or not np.all(np.isfinite(ode.y)):
+                    self._diagnose(ode, K, msg)
+                self.info["steps"] += 1
+                self.info["nlu"] += getattr(ode, "nlu", 0) - self.info.get("_nlu_last", 0)
+                self.info["_nlu_last"] = getattr(ode, "nlu", 0)
+            if ode.t == t_end:
+                y = ode.y
+            else:
+                y = ode.dense_output()(t_end)
+            state.data[:] = y.reshape(shape)
+            self.info["wall_time_steps"] += time.perf_counter() - t0
+            self.info["last_step"] = float(ode.step_size or 0.0)
+            return t_end
+
+        return stepper
+
+    def _diagnose(self, ode, K, msg):
+        y = ode.y
+        t = ode.t
+        bad = np.where(~np.isfinite(y))[0]
+        if bad.size:
+            i = int(bad[0])
+            what = f"u in cell {i}" if i < K else f"ln T in cell {i - K}"
+            raise SolverFailure(f"non-finite {what} at t = {t:.6g} s")
+        u, w = y[:K], y[K:]
+        out = np.empty(2 * K)
+        D = op.new_diag(K)
+        P = self.pde.P.copy()
+        ok = op.evaluate(u, w, self.pde.M / K, self.pde.N(t), self.pde.N.slope(t), self.pde.u_L(t), 0.0,
+                         P, out[:K], out[K:], D)
+        detail = "" if ok else " (the wall conditions or the volume constraint could not be solved there)"
+        jmin = int(np.argmin(w))
+        raise SolverFailure(
+            f"time integration failed at t = {t:.6g} s: {msg}{detail}; step size {ode.step_size:.3g} s, "
+            f"min T = {math.exp(w[jmin]):.3g} m2/s2 in cell {jmin}, S = {-D[op.R_TAU, 0]:.6g} Pa"
+        )
+
+
+class RadauSolver(BDFSolver):
+    """Radau IIA (order 5) variant of :class:`BDFSolver`."""
+
+    name = "radau"
+    method = "Radau"
