@@ -58,8 +58,9 @@ PARAMETER_DOC: dict[str, tuple[str, str, str]] = {
 def _check(name: str, value: float, ok: bool, allowed: str) -> None:
     if not ok:
         unit, _, _ = PARAMETER_DOC.get(name, ("", "", ""))
+        unit = "" if unit in ("", "1") else f" {unit}"
         raise ParameterError(
-            f"parameter '{name}' = {value!r} {unit} is outside the allowed range {allowed}"
+            f"parameter '{name}' = {value!r}{unit} is outside the allowed range {allowed}"
         )
 
 

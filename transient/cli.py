@@ -1,0 +1,160 @@
+"""Command line: ``python -m transient {run,steady,terminus} …`` (SI units; ``--help`` on each)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .params import ParameterError, material, parse_value
+
+PROG = "python -m transient"
+
+
+def _material(args):
+    over = {}
+    for item in args.set or []:
+        if "=" not in item:
+            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        over[k.strip()] = parse_value(k.strip(), v)
+    return material(args.material, **over)
+
+
+def _cmd_steady(args) -> int:
+    from . import steady
+
+    mat = _material(args)
+    if args.uL is None or args.uL <= 0:
+        raise ParameterError(f"parameter 'uL' = {args.uL!r} m/s is outside the allowed range > 0")
+    if args.points < 3:
+        raise ParameterError(f"parameter 'points' = {args.points} is outside the allowed range >= 3")
+    given = [x is not None for x in (args.N, args.H, args.nu_mean)]
+    if sum(given) != 1:
+        raise ParameterError("give exactly one of --N (constant load), --H or --nu-mean (constant volume)")
+    if args.N is not None and args.N <= 0:
+        raise ParameterError(f"parameter 'N' = {args.N} Pa is outside the allowed range > 0")
+    if args.partial:
+        from . import partial
+
+        if args.N is None:
+            raise ParameterError("--partial needs --N (the quasi-static history of §3.3 is at constant load)")
+        res = partial.from_rest(mat, args.N, args.uL, points=args.points)
+    else:
+        res = steady.solve_complete(mat, args.uL, N=args.N, H=args.H, nu_mean=args.nu_mean, points=args.points)
+        if res.wall["dudy_bottom"] > 0:
+            raise steady.NoSolution(
+                f"complete shearing does not exist at u_L = {args.uL} m/s: the shear rate at the lower plate would "
+                f"reverse (below the terminus); try --partial or a larger --uL")
+    out = res.as_json()
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k, v in out.items():
+            print(f"{k:10s} {v}")
+    return 0
+
+
+def _cmd_terminus(args) -> int:
+    from . import steady
+
+    mat = _material(args)
+    if not 0 < args.nu_mean < mat.nu0:
+        raise ParameterError(f"parameter 'nu_mean' = {args.nu_mean} is outside the allowed range (0, nu0 = {mat.nu0})")
+    r = steady.terminus(mat, args.nu_mean, points=args.points)
+    out = {k: (bool(v) if k == "converged" else float(v)) for k, v in r.items() if k != "result"}
+    out["uL_min_over_sqrt_gd"] = r["uL_min"] / mat.sqrt_gd
+    out["u_L"] = r["uL_min"]
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k, v in out.items():
+            print(f"{k:22s} {v}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from .run import run_scene
+    from .scene import load_scene
+
+    sets = list(args.set or [])
+    if args.solver:
+        sets.append(f'run.solver="{args.solver}"')
+    if args.restart:
+        scene = load_scene(None, sets=sets) if False else None
+        from .scene import Scene  # noqa: F401
+
+        class _S:  # overrides only; the scene itself comes from the restart file
+            overrides = sets
+
+        res = run_scene(_S(), args.output, restart=args.restart, progress=not args.no_progress)
+    else:
+        scene = load_scene(args.scene, sets=sets)
+        out = args.output or str(Path("outputs") / ((Path(args.scene).stem if args.scene else "default") + ".nc"))
+        res = run_scene(scene, out, progress=not args.no_progress)
+    s = res.summary
+    print(f"{s['status']}: t = {s['t_final']:.6g} s, S = {s['S']:.6g} Pa, N = {s['N']:.6g} Pa, "
+          f"H = {s['H']:.6g} m, {s['steps']} steps, {s['wall_time_s']:.2f} s wall; wrote {res.path}")
+    if "warning" in s:
+        print("warning:", s["warning"])
+    if s["status"].startswith("failed"):
+        print(f"error: {s['message']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def common(q):
+        q.add_argument("--material", default="glass", help="preset: glass, polystyrene, glass-fr100, polystyrene-fr100, glass-fig6")
+        q.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a material parameter (SI, degrees); repeatable")
+        q.add_argument("--points", type=int, default=41, help="number of cells (default 41)")
+        q.add_argument("--json", action="store_true", help="print the result as one JSON object (SI)")
+
+    q = sub.add_parser("steady", help="steady fully developed shear (complete or partial)")
+    common(q)
+    q.add_argument("--uL", type=float, required=True, help="lower-plate speed, m/s")
+    q.add_argument("--N", type=float, help="normal load, Pa (constant-load cell)")
+    q.add_argument("--H", type=float, help="sample height, m (constant-volume cell)")
+    q.add_argument("--nu-mean", dest="nu_mean", type=float, help="mean solids fraction (constant-volume cell)")
+    q.add_argument("--partial", action="store_true", help="partial shearing over a locked layer, u_L raised from rest (§3.3)")
+    q.set_defaults(func=_cmd_steady)
+
+    q = sub.add_parser("terminus", help="least u_L for complete shearing at a mean solids fraction")
+    common(q)
+    q.add_argument("--nu-mean", dest="nu_mean", type=float, required=True, help="mean solids fraction")
+    q.set_defaults(func=_cmd_terminus)
+
+    q = sub.add_parser("run", help="integrate a scene in time (default scene if none given)")
+    q.add_argument("scene", nargs="?", help="scene TOML file (default: the package's default scene)")
+    q.add_argument("-o", "--output", help="netCDF output file (default outputs/<scene>.nc)")
+    q.add_argument("--set", action="append", metavar="SECTION.NAME=VALUE",
+                   help="override a scene entry (a bare NAME sets a material parameter); repeatable")
+    q.add_argument("--solver", choices=["bdf", "radau", "explicit"], help="time integrator")
+    q.add_argument("--restart", metavar="OUT.nc", help="continue the run stored in this file from its last state")
+    q.add_argument("--no-progress", action="store_true", help="no progress bar")
+    q.set_defaults(func=_cmd_run)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ParameterError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:  # a failed solve is reported in one line, never as a traceback
+        from .steady import NoSolution
+
+        if isinstance(e, NoSolution):
+            print(f"no solution: {e}", file=sys.stderr)
+            return 3
+        if isinstance(e, KeyboardInterrupt):
+            return 130
+        print(f"error: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1

@@ -1,0 +1,158 @@
+"""netCDF output (CF style, through xarray and the netCDF4 engine) and reading for restarts.
+
+Written atomically: the dataset goes to ``OUT.nc.part`` and is renamed when complete, so a
+crash never leaves a half-written file. Records with a non-finite value are never written;
+the global attribute ``status`` says how the run ended ("steady", "finished",
+"interrupted", "failed: …").
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+from . import operator as op
+
+SERIES = {
+    "S": ("Pa", "shear stress on the upper plate"),
+    "N": ("Pa", "normal load on the upper plate"),
+    "H": ("m", "height of the sample"),
+    "u_L": ("m s-1", "lower-plate speed"),
+    "M_s": ("kg m-2", "shearing mass per unit area (M_T when all shears)"),
+    "Delta": ("m", "shear-layer thickness"),
+    "slip_upper": ("m s-1", "slip velocity at the upper plate, u_w - 0"),
+    "slip_lower": ("m s-1", "slip velocity at the lower plate, u_L - u_w"),
+    "P_x": ("kg m-1 s-1", "x-momentum per unit area"),
+    "dPdt": ("Pa", "rate of change of x-momentum per unit area"),
+    "F_lower": ("Pa", "x-force per unit area of the lower plate on the sample"),
+    "F_upper": ("Pa", "x-force per unit area of the upper plate on the sample"),
+    "E_PT": ("J m-2", "pseudo-thermal energy per unit area, sum of (3/2) T dm"),
+    "dEdt": ("W m-2", "rate of change of pseudo-thermal energy per unit area"),
+    "Q_heat": ("W m-2", "collisional shear work (PT source)"),
+    "Q_diss": ("W m-2", "collisional dissipation (PT sink)"),
+    "Q_comp": ("W m-2", "compression work of the collisional pressure"),
+    "q_lower": ("W m-2", "PT flux from the lower wall into the sample"),
+    "q_upper": ("W m-2", "PT flux from the upper wall into the sample"),
+}
+PROFILES = {
+    "u": ("m s-1", "velocity", "cell"),
+    "T": ("m2 s-2", "granular temperature", "cell"),
+    "nu": ("1", "solids fraction", "cell"),
+    "y": ("m", "height of the cell centre above the lower plate", "cell"),
+    "p_c": ("Pa", "collisional pressure", "cell"),
+    "N_f": ("Pa", "frictional normal stress", "cell"),
+    "sigma_yy": ("Pa", "total normal stress", "cell"),
+    "tau": ("Pa", "shear stress tau_xy (negative in forward shear)", "face"),
+    "q": ("W m-2", "upward pseudo-thermal energy flux", "face"),
+    "dudy": ("s-1", "shear rate du/dy", "face"),
+    "state_locked": ("1", "1 where the cell is locked (not shearing), else 0", "cell"),
+}
+
+
+def records(eq, times, states, *, lock_rate: float) -> dict:
+    """Evaluate series and profiles at the stored (t, state) pairs of a run."""
+    K = states[0].shape[1]
+    dm = eq.M / K
+    out = {k: [] for k in list(SERIES) + list(PROFILES)}
+    for t, s in zip(times, states):
+        rates, D, ok = eq.evaluate(s, t)
+        sc = D[op.R_SCAL]
+        gam = D[op.R_GAMMA, : K + 1]
+        locked = (np.abs(gam[:-1]) < lock_rate) & (np.abs(gam[1:]) < lock_rate)
+        Tdot = rates[1] * D[op.R_T, :K]
+        vals = {
+            "S": -D[op.R_TAU, 0], "N": sc[op.S_N], "H": sc[op.S_H], "u_L": eq.u_L(t),
+            "M_s": dm * np.count_nonzero(~locked),
+            "Delta": float(np.sum(dm / (eq.mat.rho_p * D[op.R_NU, :K][~locked]))),
+            "slip_upper": sc[op.S_UWT], "slip_lower": eq.u_L(t) - sc[op.S_UWB],
+            "P_x": dm * np.sum(s[0]), "dPdt": dm * np.sum(rates[0]),
+            "F_lower": -D[op.R_TAU, K], "F_upper": D[op.R_TAU, 0],
+            "E_PT": 1.5 * dm * np.sum(D[op.R_T, :K]), "dEdt": 1.5 * dm * np.sum(Tdot),
+            "Q_heat": np.sum(D[op.R_HEAT, :K]), "Q_diss": np.sum(D[op.R_DISS, :K]),
+            "Q_comp": np.sum(D[op.R_COMP, :K]), "q_lower": D[op.R_Q, K], "q_upper": -D[op.R_Q, 0],
+            "u": s[0].copy(), "T": D[op.R_T, :K].copy(), "nu": D[op.R_NU, :K].copy(),
+            "y": D[op.R_Y, :K].copy(), "p_c": D[op.R_PC, :K].copy(), "N_f": D[op.R_NF, :K].copy(),
+            "sigma_yy": sc[op.S_N] + eq.P[op.GRAV] * (np.arange(K) + 0.5) * dm,
+            "tau": D[op.R_TAU, : K + 1].copy(), "q": D[op.R_Q, : K + 1].copy(), "dudy": gam.copy(),
+            "state_locked": locked.astype(float),
+        }
+        for k, v in vals.items():
+            out[k].append(v)
+    return {k: np.asarray(v, float) for k, v in out.items()}
+
+
+def dataset(eq, times, states, attrs: dict, *, profiles: bool = True, budgets: bool = True,
+            lock_rate: float = 0.5) -> xr.Dataset:
+    """CF-style dataset of a run: series against time, profiles against (time, cell|face)."""
+    K = states[0].shape[1]
+    rec = records(eq, times, states, lock_rate=lock_rate)
+    dm = eq.M / K
+    coords = {
+        "time": ("time", np.asarray(times, float), {"units": "s", "long_name": "time", "standard_name": "time"}),
+        "cell": ("cell", np.arange(K), {"units": "1", "long_name": "cell index from the upper plate down"}),
+        "face": ("face", np.arange(K + 1), {"units": "1", "long_name": "face index, 0 = upper wall, K = lower wall"}),
+        "m": ("cell", (np.arange(K) + 0.5) * dm, {"units": "kg m-2", "long_name": "mass coordinate (mass above the cell centre)"}),
+    }
+    data_vars = {}
+    budget_keys = {"P_x", "dPdt", "F_lower", "F_upper", "E_PT", "dEdt", "Q_heat", "Q_diss", "Q_comp", "q_lower", "q_upper"}
+    for k, (unit, name) in SERIES.items():
+        if not budgets and k in budget_keys:
+            continue
+        data_vars[k] = ("time", rec[k], {"units": unit, "long_name": name})
+    for k, (unit, name, dim) in PROFILES.items():
+        if not profiles and k not in ("u", "T"):
+            continue
+        data_vars[k] = (("time", dim), rec[k], {"units": unit, "long_name": name})
+    # exact state for restarts (ln T is the integrated variable)
+    data_vars["lnT"] = (("time", "cell"), np.asarray([s[1] for s in states]),
+                        {"units": "1", "long_name": "natural log of T in m2 s-2 (integrated state)"})
+    ds = xr.Dataset(data_vars=data_vars, coords=coords)
+    ds.attrs.update({"Conventions": "CF-1.8", "title": "transient: sheared granular layer (Johnson & Jackson 1987)",
+                     "source": f"transient {__version__}"})
+    ds.attrs.update(attrs)
+    return ds
+
+
+def _clean_attrs(attrs: dict) -> dict:
+    out = {}
+    for k, v in attrs.items():
+        if isinstance(v, bool):
+            out[k] = int(v)
+        elif isinstance(v, (int, float, str, np.integer, np.floating)):
+            out[k] = v
+        elif v is None:
+            out[k] = "none"
+        else:
+            out[k] = json.dumps(v, default=str)
+    return out
+
+
+def write(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write atomically (``.part`` then rename). Non-finite records are dropped first."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    finite = np.ones(ds.sizes["time"], bool)
+    for v in ds.data_vars.values():
+        arr = np.asarray(v.values, float)
+        finite &= np.all(np.isfinite(arr.reshape(arr.shape[0], -1)), axis=1)
+    if not np.all(finite):
+        ds = ds.isel(time=np.where(finite)[0])
+        ds.attrs["dropped_nonfinite_records"] = int(np.count_nonzero(~finite))
+        if not str(ds.attrs.get("status", "")).startswith("failed"):
+            ds.attrs["status"] = "incomplete: non-finite records dropped"
+    ds.attrs = _clean_attrs(ds.attrs)
+    tmp = path.with_name(path.name + ".part")
+    ds.to_netcdf(tmp, engine="netcdf4")
+    os.replace(tmp, path)
+    return path
+
+
+def read(path: str | Path) -> xr.Dataset:
+    """Open a run file fully into memory (the file is closed afterwards)."""
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        return ds.load()

@@ -1,0 +1,225 @@
+"""Running a scene: set-up, time integration with py-pde trackers, output, summary figure."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pde
+from pde.solvers import Controller
+from pde.trackers.base import FinishedSimulation, TrackerBase
+
+from . import __version__
+from . import operator as op
+from . import output, steady
+from .pde import GranularShearPDE
+from .scene import Scene, load_scene
+from .solver import BDFSolver, RadauSolver, SolverFailure
+
+
+class SteadyStateTracker(TrackerBase):
+    """Stops the run once S (or N), H and both slips have settled (see :mod:`transient.scene`)."""
+
+    def __init__(self, eq: GranularShearPDE, *, interval: float, window: float, tol: float,
+                 active: bool = True):
+        super().__init__(interrupts=interval)
+        self.eq = eq
+        self.window = window
+        self.tol = tol
+        self.active = active
+        self.hist: list[tuple[float, np.ndarray]] = []
+        self.settled_at: float | None = None
+        self.last: tuple[float, np.ndarray] | None = None
+
+    def handle(self, field, t: float) -> None:
+        _, D, ok = self.eq.evaluate(field.data, t)
+        sc = D[op.R_SCAL]
+        uL = self.eq.u_L(t)
+        q = np.array([-D[op.R_TAU, 0], sc[op.S_N], sc[op.S_H], sc[op.S_UWT], uL - sc[op.S_UWB]])
+        self.last = (t, field.data.copy())
+        self.hist.append((t, q))
+        if not self.active:
+            return
+        # a driving that still changes cannot be steady
+        if t < float(self.eq.breakpoints()[-1]):
+            return
+        scale = np.array([abs(q[0]), abs(q[1]), q[2], max(uL, 1e-12), max(uL, 1e-12)])
+        old = [h for h in self.hist if h[0] <= t - self.window]
+        if not old:
+            return
+        t_old, q_old = old[-1]
+        recent = np.array([h[1] for h in self.hist if h[0] >= t_old])
+        change = np.max(np.abs(recent - q), axis=0) / scale
+        if np.all(change < self.tol):
+            self.settled_at = t
+            raise FinishedSimulation(f"steady state at t = {t:.6g} s")
+
+
+@dataclass
+class RunResult:
+    """What a run produced: the dataset written, its path and a one-line summary."""
+
+    dataset: object
+    path: Path | None
+    status: str
+    summary: dict
+
+
+def make_pde(scene: Scene) -> GranularShearPDE:
+    """The PDE of a scene (complete shearing of the whole sample)."""
+    m = scene.material
+    return GranularShearPDE(m, scene.physics, M=m.M_T, u_L=scene.u_L, N=scene.N, mode=scene.mode,
+                            H_target=scene.H_target)
+
+
+def initial_state(scene: Scene, eq: GranularShearPDE, grid):
+    """At rest (u = 0, uniform T) or the steady solution at u_L(0), N(0)."""
+    K = grid.shape[0]
+    ini = scene.data["initial"]
+    if ini["state"] == "rest":
+        return eq.state(grid, np.zeros(K), np.full(K, float(ini["T"])))
+    ph = scene.physics.replace(eps_shear=0.0, eps_slip=0.0)
+    kw = {"H": scene.H_target} if scene.mode == "volume" else {"N": scene.N(0.0)}
+    r = steady.solve_layer(scene.material, scene.u_L(0.0), M=eq.M, points=K, physics=ph, **kw)
+    return eq.state(grid, r.u, r.T)
+
+
+def make_solver(name: str, eq, run: dict):
+    """The solver object for ``run.solver``: implicit BDF/Radau or py-pde's explicit adaptive RK."""
+    if name == "bdf":
+        return BDFSolver(eq, rtol=run["rtol"], atol_u=run["atol_u"], atol_lnT=run["atol_lnT"])
+    if name == "radau":
+        return RadauSolver(eq, rtol=run["rtol"], atol_u=run["atol_u"], atol_lnT=run["atol_lnT"])
+    if name == "explicit":
+        from pde.solvers.runge_kutta import RungeKuttaSolver
+
+        return RungeKuttaSolver(eq, adaptive=True, tolerance=run["rtol"], backend="numba")
+    raise ValueError(f"unknown solver {name!r}")
+
+
+def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Path | None = None,
+              progress: bool = True, figure: bool = True, log=print) -> RunResult:
+    """Integrate a scene in time and write its netCDF file (and a PNG summary next to it).
+
+    restart: a previous output file; the run continues from its last state (the scene of
+    that file is used, ``scene`` only supplies extra overrides applied on top).
+    """
+    old = None
+    t0 = 0.0
+    if restart is not None:
+        old = output.read(restart)
+        sets = json.loads(old.attrs.get("scene_sets", "[]")) + list(getattr(scene, "overrides", []))
+        scene = load_scene(text=old.attrs["scene_source"], sets=sets)
+        if out is None:
+            out = restart
+    eq = make_pde(scene)
+    run = scene.data["run"]
+    K = int(run["points"])
+    grid = eq.grid(K)
+    if old is not None:
+        t0 = float(old.time.values[-1])
+        state = eq.state(grid, old.u.values[-1], np.exp(old.lnT.values[-1]))
+        if old.sizes["cell"] != K:
+            raise ValueError("the restart file has a different number of cells than the scene")
+    else:
+        state = initial_state(scene, eq, grid)
+    t_end = scene.t_end
+    if t_end <= t0:
+        raise ValueError(f"nothing to do: the run already reached t = {t0} s (until/t_max = {t_end} s)")
+
+    solver = make_solver(run["solver"], eq, run)
+    storage = pde.MemoryStorage()
+    interval = float(scene.data["output"]["interval"])
+    steady_tr = SteadyStateTracker(eq, interval=float(run["check_interval"]), window=float(run["steady_window"]),
+                                   tol=float(run["steady_tol"]), active=(run["until"] == "steady"))
+    trackers = [storage.tracker(interval), steady_tr]
+    if progress:
+        trackers.append(pde.trackers.ProgressTracker(interrupts=max(interval, (t_end - t0) / 200)))
+    ctl = Controller(solver, t_range=(t0, t_end), tracker=trackers)
+    status = "finished"
+    message = ""
+    wall0 = time.perf_counter()
+    cpu0 = time.process_time()
+    try:
+        ctl.run(state)
+        if steady_tr.settled_at is not None:
+            status = "steady"
+        elif ctl.info.get("stop_reason") == "User interrupted simulation":
+            status = "interrupted"
+    except KeyboardInterrupt:
+        status = "interrupted"
+    except (SolverFailure, FloatingPointError, RuntimeError, ValueError) as err:
+        status = f"failed: {err}"
+        message = str(err)
+    wall = time.perf_counter() - wall0
+    cpu = time.process_time() - cpu0
+    times = list(storage.times)
+    states = [np.array(d) for d in storage.data]
+    # the state at the stop (steady, interrupt or failure) is always kept
+    if steady_tr.last is not None and (not times or steady_tr.last[0] > times[-1] + 1e-12):
+        times.append(steady_tr.last[0])
+        states.append(steady_tr.last[1])
+    if old is not None:
+        # the restart state itself is the last record of the old file
+        keep = [i for i, t in enumerate(times) if t > t0 + 1e-12]
+        times = [times[i] for i in keep]
+        states = [states[i] for i in keep]
+    if not times and old is None:
+        times, states = [t0], [state.data.copy()]
+    info = {k: v for k, v in solver.info.items() if isinstance(v, (int, float, str)) and not k.startswith("_")}
+    attrs = {
+        "status": status,
+        "scene_source": scene.text,
+        "scene_sets": json.dumps(list(getattr(scene, "overrides", []))),
+        "transient_version": __version__,
+        "solver": run["solver"],
+        "solver_stats": json.dumps(info, default=str),
+        "wall_time_s": wall,
+        "cpu_time_s": cpu,
+        "t_settled": steady_tr.settled_at if steady_tr.settled_at is not None else -1.0,
+        "mode": scene.mode,
+        "points": K,
+        "restarted_from": str(restart) if restart else "none",
+    }
+    for k, v in scene.material.as_dict().items():
+        attrs[f"material_{k}"] = v
+    for k, v in scene.physics.__dict__.items():
+        attrs[f"physics_{k}"] = v
+    lock_rate = 10.0 * max(scene.physics.eps_shear, 1e-3)
+    ds = None
+    if times:
+        ds = output.dataset(eq, times, states, attrs, profiles=scene.data["output"]["profiles"],
+                            budgets=scene.data["output"]["budgets"], lock_rate=lock_rate)
+        if old is not None:
+            import xarray as xr
+
+            ds = xr.concat([old[list(ds.data_vars)], ds], dim="time", data_vars="all")
+            ds.attrs.update(attrs)
+        locked = float(ds.state_locked.values[-1].mean()) if "state_locked" in ds else 0.0
+        ds.attrs["locked_fraction_final"] = locked
+        if locked > 0:
+            ds.attrs["warning"] = (f"{100 * locked:.0f} % of the cells are locked at the end (shear rate below "
+                                   f"{lock_rate:g} 1/s): below the terminus complete shearing has no steady solution")
+    elif old is not None:
+        ds = old
+        ds.attrs.update(attrs)
+    path = None
+    if out is not None and ds is not None:
+        path = output.write(ds, out)
+        if figure and ds.sizes["time"] > 1:
+            from .plotting import summary_figure
+
+            summary_figure(ds, Path(path).with_suffix(".png"))
+    last = ds.isel(time=-1) if ds is not None else None
+    summary = {"status": status, "t_final": float(last.time) if last is not None else t0,
+               "S": float(last.S) if last is not None else math.nan,
+               "N": float(last.N) if last is not None else math.nan,
+               "H": float(last.H) if last is not None else math.nan,
+               "wall_time_s": wall, "steps": info.get("steps"), "message": message}
+    if ds is not None and "warning" in ds.attrs:
+        summary["warning"] = ds.attrs["warning"]
+    return RunResult(ds, path, status, summary)
