@@ -41,6 +41,8 @@ class Physics:
     T_floor: float = 1e-10
     eps_shear: float = 0.05
     eps_slip: float = 5e-5
+    yield_time: float = 0.01
+    seed: float = 2e-3
 
     def __post_init__(self):
         if not (self.T_floor >= 0 and math.isfinite(self.T_floor)):
@@ -49,6 +51,10 @@ class Physics:
             raise ParameterError(f"parameter 'eps_shear' = {self.eps_shear!r} s-1 is outside the allowed range >= 0")
         if not (self.eps_slip >= 0):
             raise ParameterError(f"parameter 'eps_slip' = {self.eps_slip!r} m s-1 is outside the allowed range >= 0")
+        if not (self.yield_time > 0):
+            raise ParameterError(f"parameter 'yield_time' = {self.yield_time!r} s is outside the allowed range > 0")
+        if not (0 < self.seed < 0.5):
+            raise ParameterError(f"parameter 'seed' = {self.seed!r} is outside the allowed range (0, 0.5)")
 
     def replace(self, **kw) -> "Physics":
         known = {f.name for f in dataclasses.fields(self)}

@@ -348,13 +348,44 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
 
 
 @jit
-def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D):
+def add_remap(u, T, dm, Mdot, Ub, Tin, du, dw):
+    """Add the remap through the moving faces of a layer whose mass changes at Mdot
+    (kg m⁻² s⁻¹) to the rates du (m/s²) and dw = d(ln T)/dt (1/s); see :func:`evaluate`.
+
+    For cell j, A_j = ṁ_{j+1}(φ_up − φ_j) − ṁ_j(φ_up − φ_j) with ṁ_f = (f/K) Mdot the upward
+    mass flux through face f and φ_up the upwind value (the locked material below the
+    layer enters at u = Ub, T = Tin)."""
+    K = u.size
+    for j in range(K):
+        mb = (j + 1) * Mdot / K
+        mt = j * Mdot / K
+        if j == K - 1:
+            ub_up = Ub if mb > 0.0 else u[j]
+            Tb_up = Tin if mb > 0.0 else T[j]
+        else:
+            ub_up = u[j + 1] if mb > 0.0 else u[j]
+            Tb_up = T[j + 1] if mb > 0.0 else T[j]
+        ut_up = u[j] if mt > 0.0 else (u[j - 1] if j > 0 else u[j])
+        Tt_up = T[j] if mt > 0.0 else (T[j - 1] if j > 0 else T[j])
+        du[j] += (mb * (ub_up - u[j]) - mt * (ut_up - u[j])) / dm
+        dw[j] += (mb * (Tb_up - T[j]) - mt * (Tt_up - T[j])) / dm / T[j]
+
+
+@jit
+def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     """Rates du/dt (m/s²) and d(ln T)/dt (1/s) of all cells; diagnostics into D.
 
     u, w: cell velocities (m/s) and ln T; dm: cell mass (kg/m²); N: load on the upper
     plate (Pa; in volume mode only the start of the iteration for N); Ndot: dN/dt (Pa/s,
     load mode); Ub, Ut: lower- and upper-wall velocities (m/s). Returns False if a wall or
     the volume constraint could not be solved (then the rates are not to be trusted).
+
+    Mdot (kg m⁻² s⁻¹): rate of change of the layer's mass when its lower wall is the
+    surface of a locked layer (yield > 0, redeposition < 0). The cells then stretch with
+    the layer (cell f's lower face moves with ξ_f = f/K of the mass), and the mass that
+    crosses the moving faces carries its u and T with it (first-order upwind; material
+    that yields enters at the lower-wall speed Ub with temperature Tin, m²/s²). This remap
+    term vanishes in every steady state.
     """
     K = u.size
     rho = P[RHO]
@@ -499,6 +530,8 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D):
         nudot = (Ndot - rho * f1_s(nj, eta, nu0) * Tdot) / signu
         D[R_COMP, j] = dm * D[R_PC, j] * nudot / (rho * nj * nj) if P[SW_COMPRESSION] > 0.5 else 0.0
         dw[j] = Tdot / T[j]
+    if Mdot != 0.0:
+        add_remap(u, T, dm, Mdot, Ub, Tin, du, dw)
     # heights of the cell centres above the lower wall
     yacc = 0.0
     for j in range(K - 1, -1, -1):

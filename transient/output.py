@@ -52,23 +52,47 @@ PROFILES = {
     "dudy": ("s-1", "shear rate du/dy", "face"),
     "state_locked": ("1", "1 where the cell is locked (not shearing), else 0", "cell"),
 }
+BINS = {
+    "bin_state": ("1", "state of the sample material: 0 shearing, 1 locked as prepared, 2 redeposited, 3 compacted"),
+    "bin_nu": ("1", "solids fraction at which the material is locked (0 where it shears)"),
+}
 
 
-def records(eq, times, states, *, lock_rate: float) -> dict:
-    """Evaluate series and profiles at the stored (t, state) pairs of a run."""
+def records(eq, times, states, *, lock_rate: float, extras=None, bins=None) -> dict:
+    """Evaluate series and profiles at the stored (t, state) pairs of a run.
+
+    extras: the layer mass M_s (kg/m²) per record for a run with a locked layer; then
+    heights include the locked layer, M_s ≤ 2 M_seed counts as no shear layer, and
+    ``M_layer`` holds the raw layer mass (seed included).
+    """
     K = states[0].shape[1]
-    dm = eq.M / K
-    out = {k: [] for k in list(SERIES) + list(PROFILES)}
-    for t, s in zip(times, states):
-        rates, D, ok = eq.evaluate(s, t)
+    out = {k: [] for k in list(SERIES) + list(PROFILES) + ["M_layer"]}
+    for i, (t, s) in enumerate(zip(times, states)):
+        if extras is not None:
+            M_lay = float(extras[i])
+            rates, D, ok = eq.evaluate(s, t, M_lay)
+            dm = M_lay / K
+            H_lock = eq.locked.height_below(M_lay, bins[i][1] if bins is not None else None)
+        else:
+            M_lay = eq.M
+            rates, D, ok = eq.evaluate(s, t)
+            dm = eq.M / K
+            H_lock = 0.0
         sc = D[op.R_SCAL]
         gam = D[op.R_GAMMA, : K + 1]
-        locked = (np.abs(gam[:-1]) < lock_rate) & (np.abs(gam[1:]) < lock_rate)
         Tdot = rates[1] * D[op.R_T, :K]
+        if extras is not None:
+            locked = np.zeros(K, bool)  # the layer shears; the locked layer is in the bins
+            no_layer = M_lay <= 2.0 * eq.M_seed
+            M_s = 0.0 if no_layer else M_lay
+            Delta = 0.0 if no_layer else sc[op.S_H]
+        else:
+            locked = (np.abs(gam[:-1]) < lock_rate) & (np.abs(gam[1:]) < lock_rate)
+            M_s = dm * np.count_nonzero(~locked)
+            Delta = float(np.sum(dm / (eq.mat.rho_p * D[op.R_NU, :K][~locked])))
         vals = {
-            "S": -D[op.R_TAU, 0], "N": sc[op.S_N], "H": sc[op.S_H], "u_L": eq.u_L(t),
-            "M_s": dm * np.count_nonzero(~locked),
-            "Delta": float(np.sum(dm / (eq.mat.rho_p * D[op.R_NU, :K][~locked]))),
+            "S": -D[op.R_TAU, 0], "N": sc[op.S_N], "H": sc[op.S_H] + H_lock, "u_L": eq.u_L(t),
+            "M_s": M_s, "Delta": Delta, "M_layer": M_lay,
             "slip_upper": sc[op.S_UWT], "slip_lower": eq.u_L(t) - sc[op.S_UWB],
             "P_x": dm * np.sum(s[0]), "dPdt": dm * np.sum(rates[0]),
             "F_lower": -D[op.R_TAU, K], "F_upper": D[op.R_TAU, 0],
@@ -76,7 +100,7 @@ def records(eq, times, states, *, lock_rate: float) -> dict:
             "Q_heat": np.sum(D[op.R_HEAT, :K]), "Q_diss": np.sum(D[op.R_DISS, :K]),
             "Q_comp": np.sum(D[op.R_COMP, :K]), "q_lower": D[op.R_Q, K], "q_upper": -D[op.R_Q, 0],
             "u": s[0].copy(), "T": D[op.R_T, :K].copy(), "nu": D[op.R_NU, :K].copy(),
-            "y": D[op.R_Y, :K].copy(), "p_c": D[op.R_PC, :K].copy(), "N_f": D[op.R_NF, :K].copy(),
+            "y": D[op.R_Y, :K] + H_lock, "p_c": D[op.R_PC, :K].copy(), "N_f": D[op.R_NF, :K].copy(),
             "sigma_yy": sc[op.S_N] + eq.P[op.GRAV] * (np.arange(K) + 0.5) * dm,
             "tau": D[op.R_TAU, : K + 1].copy(), "q": D[op.R_Q, : K + 1].copy(), "dudy": gam.copy(),
             "state_locked": locked.astype(float),
@@ -87,10 +111,11 @@ def records(eq, times, states, *, lock_rate: float) -> dict:
 
 
 def dataset(eq, times, states, attrs: dict, *, profiles: bool = True, budgets: bool = True,
-            lock_rate: float = 0.5) -> xr.Dataset:
-    """CF-style dataset of a run: series against time, profiles against (time, cell|face)."""
+            lock_rate: float = 0.5, extras=None, bins=None) -> xr.Dataset:
+    """CF-style dataset of a run: series against time, profiles against (time, cell|face);
+    with a locked layer also the per-bin state and locked density (dimension ``bin``)."""
     K = states[0].shape[1]
-    rec = records(eq, times, states, lock_rate=lock_rate)
+    rec = records(eq, times, states, lock_rate=lock_rate, extras=extras, bins=bins)
     dm = eq.M / K
     coords = {
         "time": ("time", np.asarray(times, float), {"units": "s", "long_name": "time", "standard_name": "time"}),
@@ -111,6 +136,14 @@ def dataset(eq, times, states, attrs: dict, *, profiles: bool = True, budgets: b
     # exact state for restarts (ln T is the integrated variable)
     data_vars["lnT"] = (("time", "cell"), np.asarray([s[1] for s in states]),
                         {"units": "1", "long_name": "natural log of T in m2 s-2 (integrated state)"})
+    if extras is not None:
+        data_vars["M_layer"] = ("time", rec["M_layer"], {"units": "kg m-2", "long_name": "mass of the shear layer including the seed (integrated state)"})
+        nb = bins[0][0].size
+        coords["m_bin"] = ("bin", (np.arange(nb) + 0.5) * eq.M / nb, {"units": "kg m-2", "long_name": "mass coordinate of the locked-layer bins"})
+        for k, (unit, name) in BINS.items():
+            j = 0 if k == "bin_state" else 1
+            data_vars[k] = (("time", "bin"), np.asarray([b[j] for b in bins]), {"units": unit, "long_name": name})
+        coords["m"] = ("cell", (np.arange(K) + 0.5) / K, {"units": "1", "long_name": "normalised mass coordinate of the shear layer, m/M_layer"})
     ds = xr.Dataset(data_vars=data_vars, coords=coords)
     ds.attrs.update({"Conventions": "CF-1.8", "title": "transient: sheared granular layer (Johnson & Jackson 1987)",
                      "source": f"transient {__version__}"})

@@ -240,16 +240,18 @@ def solve(mat: Material, u_L: float, *, guess: np.ndarray, points: int = 11, wal
 
 
 def terminus(mat: Material, nu_mean: float, *, points: int = 11, wall_order: int = 1,
-             fv_points: int = 41, bracket: tuple[float, float] = (0.85, 1.15)) -> dict:
+             fv_points: int = 41, start: dict | None = None,
+             bracket: tuple[float, float] = (0.85, 1.15)) -> dict:
     """Least u_L (m/s) of complete shearing (du/dy = 0 at the lower plate) with this scheme.
 
-    Starts from the finite-volume terminus (:func:`transient.steady.terminus` on
-    ``fv_points`` cells) and brackets the root within ``bracket`` times it, by continuation.
-    Returns uL_min (m/s), N, S and the finite-volume value it started from.
+    Starts from the finite-volume terminus ``start`` (a :func:`transient.steady.terminus`
+    result for the same material and ν̄; computed on ``fv_points`` cells if not given) and
+    brackets the root within ``bracket`` times it, by continuation. Returns uL_min (m/s),
+    N (Pa), S (Pa) and the finite-volume value it started from.
     """
     from . import steady
 
-    fv = steady.terminus(mat, nu_mean, points=fv_points)
+    fv = start if start is not None else steady.terminus(mat, nu_mean, points=fv_points)
     u0 = fv["uL_min"]
     H = mat.M_T / (mat.rho_p * nu_mean)
     x0 = guess_from_steady(mat, fv["result"], points, volume=True)

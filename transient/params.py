@@ -52,6 +52,7 @@ PARAMETER_DOC: dict[str, tuple[str, str, str]] = {
     "e_i": ("1", "restitution at the surface of a locked layer; default e_p", "(0, 1]"),
     "delta_i": ("deg", "wall friction at a locked-layer surface; default atan(sin phi)", "[0, 90)"),
     "phi_prime_i": ("1", "specularity at a locked-layer surface", "[0, 1]"),
+    "beta_y": ("1", "exponent of the loose branch of the yield friction (transient.yield_law)", "> 0"),
 }
 
 
@@ -92,6 +93,7 @@ class Material:
     e_i: float | None = None
     delta_i: float | None = None
     phi_prime_i: float = 0.6
+    beta_y: float = 2.0
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self):
@@ -126,6 +128,7 @@ class Material:
         if self.delta_i is not None:
             _check("delta_i", self.delta_i, 0 <= self.delta_i < 90, "[0, 90) deg")
         _check("phi_prime_i", self.phi_prime_i, 0 <= self.phi_prime_i <= 1, "[0, 1]")
+        _check("beta_y", self.beta_y, self.beta_y > 0, "> 0")
 
     # derived quantities --------------------------------------------------------------
     @property

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.optimize import brentq
@@ -59,6 +60,8 @@ _H_SCAN = 0.025
 _GROW = 3.0
 # Root tolerance in M_s relative to M_T (brief: ~1e-6; the paper quotes two digits).
 _XTOL = 1e-6
+# S − S_yield above which a held layer yields again, relative to N (see _Ctx.above).
+_FTOL = 1e-5
 
 
 def H0(mat: Material) -> float:
@@ -73,6 +76,63 @@ def S_yield(mat: Material, N: float, M_s):
 
 
 # ----------------------------------------------------------------------------------
+# warm starts shared between calls (per material and grid), and a cheap cold start
+
+_WARM: dict = {}  # (Material, points) -> {bin: SteadyResult}
+_WARM_MAX = 4000  # bins per key; a result holds a few arrays of `points` floats
+
+
+def _bin(N, u_L, M, MT):
+    # bins of 10 % in N and u_L and 2 % of M_T in M_s: neighbours are within easy reach
+    return (round(math.log(N) * 10), round(math.log(u_L) * 10), round(50 * M / MT))
+
+
+def _remember(mat: Material, K: int, r: SteadyResult) -> None:
+    store = _WARM.setdefault((mat, K), {})
+    if len(store) < _WARM_MAX:
+        store[_bin(r.N, r.u_L, r.M_s, mat.M_T)] = r
+
+
+def _nearest(mat: Material, K: int, N: float, u_L: float, M: float):
+    """The stored solution closest to (N, u_L, M) in |Δ ln N| + |Δ ln u_L| + 3 |ΔM|/M_T."""
+    store = _WARM.get((mat, K))
+    if not store:
+        return None
+    return min(store.values(), key=lambda q: abs(math.log(q.N / N)) + abs(math.log(q.u_L / u_L))
+               + 3.0 * abs(q.M_s - M) / mat.M_T)
+
+
+def _newton_probe(mat: Material, N: float, u_L: float, M: float, K: int, maxit: int = 25):
+    """Plain damped Newton from the steady solver's uniform guess, without its slow
+    pseudo-transient fallback; returns a guess object for ``solve_layer`` or None.
+    Uses steady's private _Problem/_guess (same equations as solve_layer)."""
+    N, u_L, M = float(N), float(u_L), float(M)
+    try:
+        from .model import STEADY_PHYSICS
+        prob = steady._Problem(mat, STEADY_PHYSICS, K, M, N, u_L, "interface", False, None)
+        u, w = steady._guess(mat, STEADY_PHYSICS, K, M, N, u_L, None)
+    except (AttributeError, TypeError):  # solver internals changed: let the caller go cold
+        return None
+    for it in range(maxit):
+        st, _ = prob.step(u, w, 0.0)
+        if st is None:
+            return None
+        du, dw = st
+        nrm = prob.norm(du, dw)
+        if not math.isfinite(nrm) or (it >= 12 and nrm > 1e-3):
+            return None  # not converging: give up early (failing iterates are expensive)
+        lam = min(1.0, 3.0 / max(float(np.max(np.abs(dw))), 1e-300))
+        u = u + lam * du
+        w = w + lam * dw
+        if nrm * lam < 1e-8 and lam == 1.0:
+            _, _, ok = prob.F(u, w)
+            if not ok:
+                return None
+            return SimpleNamespace(points=K, u=u, w=w, u_L=u_L)
+    return None
+
+
+# ----------------------------------------------------------------------------------
 # solve context: continuation bookkeeping for one (material, load, grid)
 
 class _Ctx:
@@ -81,32 +141,99 @@ class _Ctx:
     def __init__(self, mat: Material, N: float, points: int):
         if not (N > 0 and math.isfinite(N)):
             raise ValueError(f"parameter 'N' = {N!r} Pa is outside the allowed range > 0")
+        if int(points) < 3:
+            raise ValueError(f"parameter 'points' = {points} is outside the allowed range >= 3")
         self.mat, self.N, self.K = mat, float(N), int(points)
         self.last: SteadyResult | None = None  # most recent converged solution
         self.nsolves = 0
 
+    def _layer(self, u_L, M, guess, N=None):
+        self.nsolves += 1
+        # plain floats: an int or numpy scalar reaching the numba kernels would compile a
+        # new specialisation (seconds)
+        return steady.solve_layer(self.mat, float(u_L), M=float(M), N=float(self.N if N is None else N),
+                                  points=self.K, bottom="interface", guess=guess)
+
     def solve(self, u_L: float, M: float, *guesses: SteadyResult | None) -> SteadyResult:
-        """Steady layer of mass M (kg/m²) at u_L (m/s); tries the given guesses, then the
-        most recent solution, then a cold start. Raises NoSolution if all fail."""
+        """Steady layer of mass M (kg/m²) at u_L (m/s); continued from the given guesses or
+        the most recent solution, else started afresh (:meth:`_start`). Raises NoSolution."""
         tried = []
-        for g in (*guesses, self.last, None):
-            if any(g is t for t in tried):
+        for g in (*guesses, self.last):
+            if g is None or any(g is t for t in tried):
                 continue
             tried.append(g)
-            self.nsolves += 1
             try:
-                r = steady.solve_layer(self.mat, u_L, M=M, N=self.N, points=self.K,
-                                       bottom="interface", guess=g)
+                r = self._layer(u_L, M, g)
             except NoSolution:
                 continue
-            self.last = r
+            break
+        else:
+            r = self._start(u_L, M)
+        self.last = r
+        _remember(self.mat, self.K, r)
+        return r
+
+    def _start(self, u_L: float, M: float) -> SteadyResult:
+        """A solution without a guess at hand: continue from the nearest solution of an
+        earlier call (same material and grid) if there is one, else bootstrap by plain
+        Newton from the solver's uniform guess at a layer of 0.1–0.4 M_T (it converges there
+        in ~6 iterations for most loads and speeds; thin layers from that guess fail), then
+        continue in M_s. A failed Newton inside ``solve_layer`` falls back to
+        pseudo-transient continuation, which costs ~1–5 s, hence this care."""
+        MT = self.mat.M_T
+        near = _nearest(self.mat, self.K, self.N, u_L, M)
+        if near is not None:
+            r = self._path(near, u_L, M)
+            if r is not None:
+                return r
+        cands = [M] if 0.1 * MT <= M <= 0.4 * MT else []
+        cands += [f * MT for f in (0.3, 0.2, 0.25, 0.15, 0.35, 0.1, 0.4)]
+        for Mb in cands:
+            g = _newton_probe(self.mat, self.N, u_L, Mb, self.K)
+            if g is None:
+                continue
+            try:
+                r = self._layer(u_L, Mb, g)
+            except NoSolution:
+                continue
+            r = self._path(r, u_L, M)
+            if r is not None:
+                return r
+        return self._layer(u_L, M, None)  # last resort: the solver's own cold start
+
+    def _path(self, r: SteadyResult, u_L: float, M: float) -> SteadyResult | None:
+        """Continue the solution r to (self.N, u_L, M) in small steps: N and u_L by factors
+        ≤ 1.5, then M_s by ≤ 0.05 M_T (≤ ×3 near 0). None if a step fails."""
+        MT = self.mat.M_T
+        try:
+            N0, u0, M0 = r.N, r.u_L, r.M_s
+            for lo, hi, which in ((N0, self.N, "N"), (u0, u_L, "u")):
+                k = int(math.ceil(abs(math.log(hi / lo)) / math.log(1.5) - 1e-9))
+                for x in np.geomspace(lo, hi, k + 1)[1:]:
+                    if which == "N":
+                        r = self._layer(r.u_L, r.M_s, r, N=x)
+                    else:
+                        r = self._layer(x, r.M_s, r)
+            while abs(r.M_s - M) > 1e-12 * MT:
+                Mc = r.M_s
+                if M > Mc:
+                    Mn = min(M, Mc + 0.05 * MT, _GROW * Mc)
+                else:
+                    Mn = max(M, Mc - 0.05 * MT, Mc / _GROW)
+                r = self._layer(u_L, Mn, r)
             return r
-        raise NoSolution(f"no steady shear layer of mass {M:.6g} kg/m2 at u_L = {u_L:.6g} m/s, "
-                         f"N = {self.N:.6g} Pa (points = {self.K})")
+        except NoSolution:
+            return None
 
     def fy(self, r: SteadyResult) -> float:
         """S − S_yield (Pa): > 0 when the layer's stress exceeds the yield stress below it."""
-        return r.S - float(S_yield(self.mat, self.N, r.M_s))
+        return float(r.S) - float(S_yield(self.mat, self.N, r.M_s))
+
+    def above(self, r: SteadyResult) -> bool:
+        """S above the yield line by more than the root tolerance: a layer found by brentq
+        sits on the line to |S − S_yield| ~ (dS/dM_s) · 1e-6 M_T ≈ 1e-4 Pa, and must not
+        count as yielding again when the next speed is computed."""
+        return self.fy(r) > _FTOL * self.N
 
     def root(self, fun, u_L, M_lo, M_hi, r_lo, r_hi) -> tuple[float, SteadyResult]:
         """Root in (M_lo, M_hi) of fun(result) (sign change given), by brentq with each
@@ -138,16 +265,15 @@ class _Ctx:
         # linear extrapolation to M_s = 0 from M_a = 2 M_b: S0 = 2 S_b − S_a
         return 2.0 * rb.S - ra.S, ra
 
-    def scan_up(self, u_L, M0, r0, M_max, f0=None):
+    def scan_up(self, u_L, M0, r0, M_max):
         """Walk M_s upward from M0 (solution r0) and stop at the first event:
         ('cross', M, r): S falls through the yield line (from above to below);
         ('end', M, r):   the curve ends (∂u/∂y = 0 at the bottom of the layer);
         ('max', M, r):   M_max reached.
-        f0 overrides S − S_yield at M0 (used for the thin-layer limit at M_s = 0).
         Also returns whether S was above the yield line at the last point passed."""
         MT = self.mat.M_T
         M, r = M0, r0
-        f = self.fy(r0) if f0 is None else f0
+        f = self.fy(r0)
         if r.wall["dudy_bottom"] >= 0.0:
             return "end", M, r, f > 0
         while M < M_max:
@@ -211,6 +337,7 @@ class Curve:
     S_yield: np.ndarray  # Pa, (N + g M_s) tan φ_y
     M_end: float | None  # kg/m², where ∂u/∂y = 0 at the bottom; None if not below M_max
     M_max: float  # kg/m²
+    M_yield: float | None = None  # kg/m², as yield_intersection (None: below the line)
     points: int = 0
     results: list = field(default_factory=list, repr=False)  # SteadyResult per element ≥ 1
 
@@ -239,9 +366,20 @@ def curve(mat: Material, N: float, u_L: float, points: int = 41, M_max: float | 
     S_arr = np.concatenate([[S0], [q.S for q in res]])
     D_arr = np.concatenate([[0.0], [q.H for q in res]])
     g_arr = np.concatenate([[np.nan], [q.wall["dudy_bottom"] for q in res]])
+    Sy = S_yield(mat, N, M_arr)
+    # first crossing of the yield line from above, refined between the bracketing solves
+    f = S_arr - Sy
+    M_y = M_arr[-1] if f[-1] > 0 else None  # above the line at the end: capped there
+    for i in range(len(f) - 1):
+        if f[i] > 0.0 and f[i + 1] <= 0.0:
+            if i == 0:  # inside the thin layer: linear in M_s (see _THIN_A)
+                M_y = M_arr[1] * f[0] / (f[0] - f[1])
+            else:
+                M_y, _ = ctx.root(ctx.fy, u_L, M_arr[i], M_arr[i + 1], res[i - 1], res[i])
+            break
     return Curve(u_L=float(u_L), N=float(N), M_s=M_arr, S=S_arr, Delta=D_arr, dudy_bottom=g_arr,
-                 S_yield=S_yield(mat, N, M_arr), M_end=Me if kind == "end" else None,
-                 M_max=M_max, points=points, results=res)
+                 S_yield=Sy, M_end=Me if kind == "end" else None, M_max=M_max, M_yield=M_y,
+                 points=points, results=res)
 
 
 def _scan_end(ctx: _Ctx, u_L, r0, M_max):
@@ -276,6 +414,14 @@ def curve_end(mat: Material, N: float, u_L: float, points: int = 41, M_max: floa
     _, ra = ctx.thin(u_L)
     kind, Me, _ = _scan_end(ctx, u_L, ra, mat.M_T if M_max is None else M_max)
     return Me if kind == "end" else None
+
+
+def thin_limit(mat: Material, N: float, u_L: float, points: int = 41) -> float:
+    """Shear stress S (Pa) of a vanishingly thin shear layer (M_s → 0) at u_L (m/s) under N
+    (Pa): the stress reported while no material has yielded. Extrapolated linearly from
+    layers of 0.2 % and 0.4 % of M_T; tends to N sin φ (Coulomb friction on the locked
+    surface, tan δ_i = sin φ) as u_L → 0."""
+    return float(_Ctx(mat, N, points).thin(u_L)[0])
 
 
 def yield_intersection(mat: Material, N: float, u_L: float, points: int = 41):
@@ -321,6 +467,10 @@ def history(mat: Material, N: float, uL_up, uL_down, points: int = 41) -> list[d
       thin shear layer, extrapolated from layers of 0.2 % and 0.4 % of M_T); this limit
       tends to N sin φ at low u_L.
 
+    * M_s is capped at M_T; a layer reaching it is the whole sample, whose lower wall is
+      then really the plate (use :func:`transient.steady.solve_complete`). For the glass
+      beads at 160–1000 Pa and u_L ≤ 5 m/s M_s stays below 0.41 M_T.
+
     Returns one dict per speed with u_L (m/s), M_s (kg/m²), M_s_over_M_T, S (Pa),
     S_over_N, Delta (m), Delta_over_d, H (m), H_over_d, branch ("up"/"down"),
     yielded, redeposited (bool).
@@ -356,7 +506,7 @@ def _advance(ctx: _Ctx, u_L: float, state: dict, branch: str) -> dict:
             # the curve now ends below M_s: the excess redeposits on the locked layer
             M, r = ctx.end_below(u_L, M, r)
             redeposited = True
-        elif ctx.fy(r) > 0.0:
+        elif ctx.above(r):
             # S above the yield line: more material yields, up to the next crossing
             _, M, r, _ = ctx.scan_up(u_L, M, r, MT)
             yielded = True
@@ -365,9 +515,10 @@ def _advance(ctx: _Ctx, u_L: float, state: dict, branch: str) -> dict:
 
 
 def _row(mat, N, u_L, M, S, Delta, branch, yielded, redeposited) -> dict:
-    H = (mat.M_T - M) / (mat.rho_p * mat.nu1) + Delta
+    M, S, Delta = float(M), float(S), float(Delta)
+    H = (mat.M_T - M) / (mat.rho_p * mat.nu1) + Delta  # locked height + shear layer
     return {
-        "u_L": u_L, "M_s": M, "M_s_over_M_T": M / mat.M_T, "S": S, "S_over_N": S / N,
+        "u_L": float(u_L), "M_s": M, "M_s_over_M_T": M / mat.M_T, "S": S, "S_over_N": S / N,
         "Delta": Delta, "Delta_over_d": Delta / mat.d, "H": H, "H_over_d": H / mat.d,
         "branch": branch, "yielded": bool(yielded), "redeposited": bool(redeposited),
     }

@@ -37,6 +37,7 @@ from pde.pdes.base import PDEBase
 
 from . import operator as op
 from .history import History, slope_at, value_at
+from .jacobian import block_jacobian, block_to_sparse, dense_jacobian
 from .model import Physics, param_vector
 from .params import Material
 
@@ -103,6 +104,39 @@ class GranularShearPDE(PDEBase):
         ok = op.evaluate(data[0], data[1], self.M / K, self.N(t), self.N.slope(t), self.u_L(t), 0.0,
                          self.P, out[0], out[1], D)
         return out, D, ok
+
+    n_extra = 0  # no unknowns besides the fields
+
+    def ode_functions(self, K: int, stats: dict):
+        """(fun, jac) of the flattened ODE y = [u, ln T] for scipy's implicit steppers; fun
+        returns NaN where a wall or the volume constraint could not be solved, so the stepper
+        shortens its step instead of accepting garbage."""
+        dm = self.M / K
+        D = op.new_diag(K)
+        P = self.P.copy()
+        uscale = max(float(np.max(np.abs(self.u_L.v))), 1e-3)
+        volume = self.mode == "volume"
+        N, uL = self.N, self.u_L
+
+        def fun(t, y):
+            stats["nfev"] = stats.get("nfev", 0) + 1
+            out = np.empty(2 * K)
+            ok = op.evaluate(y[:K], y[K:], dm, N(t), N.slope(t), uL(t), 0.0, P, out[:K], out[K:], D)
+            if not ok:
+                stats["failed_evaluations"] = stats.get("failed_evaluations", 0) + 1
+                out[:] = np.nan
+            return out
+
+        def jac(t, y):
+            stats["njev"] = stats.get("njev", 0) + 1
+            u = np.ascontiguousarray(y[:K])
+            w = np.ascontiguousarray(y[K:])
+            args = (u, w, dm, N(t), N.slope(t), uL(t), 0.0, P, D, uscale)
+            if volume:
+                return dense_jacobian(*args)[0]
+            return block_to_sparse(block_jacobian(*args)[0])
+
+        return fun, jac
 
     def evolution_rate(self, state: FieldCollection, t: float = 0) -> FieldCollection:  # type: ignore
         out, _, ok = self.evaluate(state.data, t)

@@ -16,8 +16,10 @@ from pde.trackers.base import FinishedSimulation, TrackerBase
 from . import __version__
 from . import operator as op
 from . import output, steady
+from .locked import STATE_REDEPOSITED, LockedLayer, LockedLayerPDE
 from .pde import GranularShearPDE
 from .scene import Scene, load_scene
+from .yield_law import KIND_CRITICAL
 from .solver import BDFSolver, RadauSolver, SolverFailure
 
 
@@ -39,7 +41,10 @@ class SteadyStateTracker(TrackerBase):
         _, D, ok = self.eq.evaluate(field.data, t)
         sc = D[op.R_SCAL]
         uL = self.eq.u_L(t)
-        q = np.array([-D[op.R_TAU, 0], sc[op.S_N], sc[op.S_H], sc[op.S_UWT], uL - sc[op.S_UWB]])
+        vals = [-D[op.R_TAU, 0], sc[op.S_N], sc[op.S_H], sc[op.S_UWT], uL - sc[op.S_UWB]]
+        if getattr(self.eq, "n_extra", 0):
+            vals.append(self.eq.M_s)  # the interface must have stopped moving too
+        q = np.array(vals)
         self.last = (t, field.data.copy())
         self.hist.append((t, q))
         if not self.active:
@@ -47,7 +52,7 @@ class SteadyStateTracker(TrackerBase):
         # a driving that still changes cannot be steady
         if t < float(self.eq.breakpoints()[-1]):
             return
-        scale = np.array([abs(q[0]), abs(q[1]), q[2], max(uL, 1e-12), max(uL, 1e-12)])
+        scale = np.array([abs(q[0]), abs(q[1]), q[2], max(uL, 1e-12), max(uL, 1e-12), self.eq.mat.M_T][: q.size])
         old = [h for h in self.hist if h[0] <= t - self.window]
         if not old:
             return
@@ -69,11 +74,40 @@ class RunResult:
     summary: dict
 
 
-def make_pde(scene: Scene) -> GranularShearPDE:
-    """The PDE of a scene (complete shearing of the whole sample)."""
+class RecordTracker(TrackerBase):
+    """Stores (t, fields, extra unknowns, locked-layer snapshot) at the output interval."""
+
+    def __init__(self, eq, interval: float):
+        super().__init__(interrupts=interval)
+        self.eq = eq
+        self.times: list[float] = []
+        self.states: list[np.ndarray] = []
+        self.extras: list[float] = []
+        self.bins: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def add(self, t, data):
+        self.times.append(float(t))
+        self.states.append(np.array(data, copy=True))
+        if getattr(self.eq, "n_extra", 0):
+            self.extras.append(self.eq.M_s)
+            self.bins.append(self.eq.locked.snapshot(self.eq.M_s))
+
+    def handle(self, field, t: float) -> None:
+        self.add(t, field.data)
+
+
+def make_pde(scene: Scene, locked: LockedLayer | None = None, M_s0: float | None = None):
+    """The PDE of a scene: complete shearing, or a shear layer over a locked layer."""
     m = scene.material
-    return GranularShearPDE(m, scene.physics, M=m.M_T, u_L=scene.u_L, N=scene.N, mode=scene.mode,
-                            H_target=scene.H_target)
+    if scene.preparation == "none":
+        return GranularShearPDE(m, scene.physics, M=m.M_T, u_L=scene.u_L, N=scene.N, mode=scene.mode,
+                                H_target=scene.H_target)
+    ini = scene.data["initial"]
+    if locked is None:
+        locked = LockedLayer.preparation(m, scene.preparation, nu1=ini.get("nu1"), profile=ini.get("profile"),
+                                         bins=int(ini.get("bins", 1000)))
+    return LockedLayerPDE(m, scene.physics, u_L=scene.u_L, N=scene.N, locked=locked, M_s0=M_s0,
+                          seed=scene.physics.seed, yield_time=scene.physics.yield_time, T_in=float(ini["T"]))
 
 
 def initial_state(scene: Scene, eq: GranularShearPDE, grid):
@@ -116,27 +150,39 @@ def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Pat
         scene = load_scene(text=old.attrs["scene_source"], sets=sets)
         if out is None:
             out = restart
-    eq = make_pde(scene)
     run = scene.data["run"]
     K = int(run["points"])
+    if old is not None and scene.preparation != "none":
+        st = old.bin_state.values[-1]
+        nu = old.bin_nu.values[-1].copy()
+        locked = LockedLayer(scene.material, np.where(nu > 0, nu, scene.material.nu1))
+        locked.state = np.where(st > 0, st, locked.state)
+        locked.kind = np.where(st == STATE_REDEPOSITED, KIND_CRITICAL, locked.kind)
+        eq = make_pde(scene, locked=locked, M_s0=float(old.M_layer.values[-1]))
+    else:
+        eq = make_pde(scene)
     grid = eq.grid(K)
     if old is not None:
         t0 = float(old.time.values[-1])
         state = eq.state(grid, old.u.values[-1], np.exp(old.lnT.values[-1]))
         if old.sizes["cell"] != K:
             raise ValueError("the restart file has a different number of cells than the scene")
+    elif scene.preparation != "none":
+        state = eq.state(grid, np.zeros(K), np.full(K, float(scene.data["initial"]["T"])))
     else:
         state = initial_state(scene, eq, grid)
     t_end = scene.t_end
     if t_end <= t0:
         raise ValueError(f"nothing to do: the run already reached t = {t0} s (until/t_max = {t_end} s)")
 
+    if getattr(eq, "n_extra", 0) and run["solver"] == "explicit":
+        raise ValueError("the explicit solver does not support a locked layer; use solver 'bdf' or 'radau'")
     solver = make_solver(run["solver"], eq, run)
-    storage = pde.MemoryStorage()
+    storage = RecordTracker(eq, float(scene.data["output"]["interval"]))
     interval = float(scene.data["output"]["interval"])
     steady_tr = SteadyStateTracker(eq, interval=float(run["check_interval"]), window=float(run["steady_window"]),
                                    tol=float(run["steady_tol"]), active=(run["until"] == "steady"))
-    trackers = [storage.tracker(interval), steady_tr]
+    trackers = [storage, steady_tr]
     if progress:
         trackers.append(pde.trackers.ProgressTracker(interrupts=max(interval, (t_end - t0) / 200)))
     ctl = Controller(solver, t_range=(t0, t_end), tracker=trackers)
@@ -157,19 +203,20 @@ def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Pat
         message = str(err)
     wall = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
-    times = list(storage.times)
-    states = [np.array(d) for d in storage.data]
     # the state at the stop (steady, interrupt or failure) is always kept
-    if steady_tr.last is not None and (not times or steady_tr.last[0] > times[-1] + 1e-12):
-        times.append(steady_tr.last[0])
-        states.append(steady_tr.last[1])
+    if steady_tr.last is not None and (not storage.times or steady_tr.last[0] > storage.times[-1] + 1e-12):
+        storage.add(steady_tr.last[0], steady_tr.last[1])
+    keep = list(range(len(storage.times)))
     if old is not None:
         # the restart state itself is the last record of the old file
-        keep = [i for i, t in enumerate(times) if t > t0 + 1e-12]
-        times = [times[i] for i in keep]
-        states = [states[i] for i in keep]
-    if not times and old is None:
-        times, states = [t0], [state.data.copy()]
+        keep = [i for i, t in enumerate(storage.times) if t > t0 + 1e-12]
+    if not keep and old is None:
+        storage.add(t0, state.data)
+        keep = [len(storage.times) - 1]
+    times = [storage.times[i] for i in keep]
+    states = [storage.states[i] for i in keep]
+    extras = [storage.extras[i] for i in keep] if storage.extras else None
+    bins = [storage.bins[i] for i in keep] if storage.bins else None
     info = {k: v for k, v in solver.info.items() if isinstance(v, (int, float, str)) and not k.startswith("_")}
     attrs = {
         "status": status,
@@ -193,7 +240,8 @@ def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Pat
     ds = None
     if times:
         ds = output.dataset(eq, times, states, attrs, profiles=scene.data["output"]["profiles"],
-                            budgets=scene.data["output"]["budgets"], lock_rate=lock_rate)
+                            budgets=scene.data["output"]["budgets"], lock_rate=lock_rate, extras=extras,
+                            bins=bins)
         if old is not None:
             import xarray as xr
 
@@ -201,7 +249,9 @@ def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Pat
             ds.attrs.update(attrs)
         locked = float(ds.state_locked.values[-1].mean()) if "state_locked" in ds else 0.0
         ds.attrs["locked_fraction_final"] = locked
-        if locked > 0:
+        if extras is not None:
+            ds.attrs["events"] = json.dumps(eq.events[-200:])
+        elif locked > 0:
             ds.attrs["warning"] = (f"{100 * locked:.0f} % of the cells are locked at the end (shear rate below "
                                    f"{lock_rate:g} 1/s): below the terminus complete shearing has no steady solution")
     elif old is not None:

@@ -5,11 +5,17 @@
     [cell]       mode = "load" | "volume";  N = load in Pa (load mode; first guess in volume mode);
                  H = height in m, or nu_mean = mean solids fraction (volume mode)
     [initial]    state = "rest" | "steady";  T = granular temperature at rest, m²/s² (default 1e-8)
-                 ("steady": the steady solver's solution at u_L(0), N(0))
+                 ("steady": the steady solver's solution at u_L(0), N(0));
+                 preparation = "none" (complete shearing) | "overconsolidated" | "loose" |
+                 "profile": a locked sample that yields (transient.locked), with
+                 nu1 = its uniform solids fraction (default: the material's nu1 = 0.58) or
+                 profile = [[m/M_T, nu], …] (m from the upper plate); bins = resolution of
+                 the locked layer (1000)
     [history]    u_L = number or [[t, value], …] in m/s;  N = number or [[t, value], …] in Pa
                  (piecewise linear, held after the last point; a repeated time is a jump)
     [physics]    gravity, friction, wall_slip, wall_energy, gradnu_flux, compression = true|false;
-                 T_floor (m²/s²), eps_shear (1/s), eps_slip (m/s)
+                 T_floor (m²/s²), eps_shear (1/s), eps_slip (m/s);
+                 yield_time (s, 0.01), seed (fraction of M_T, 2e-3): interface law of partial shearing
     [run]        until = "steady" | time in s;  t_max = cap in s when until = "steady" (60);
                  points = cells (64);  solver = "bdf" | "radau" | "explicit";
                  rtol (1e-6), atol_u (m/s, 1e-8), atol_lnT (1e-6);
@@ -37,7 +43,7 @@ from .params import Material, ParameterError, material
 DEFAULTS: dict = {
     "material": {"preset": "glass"},
     "cell": {"mode": "load", "N": 1000.0},
-    "initial": {"state": "rest", "T": 1e-8},
+    "initial": {"state": "rest", "T": 1e-8, "preparation": "none"},
     "history": {},
     "physics": {},
     "run": {"until": "steady", "t_max": 60.0, "points": 64, "solver": "bdf", "rtol": 1e-6,
@@ -49,7 +55,7 @@ DEFAULTS: dict = {
 ALLOWED = {
     "material": None,  # checked by Material
     "cell": {"mode", "N", "H", "nu_mean"},
-    "initial": {"state", "T"},
+    "initial": {"state", "T", "preparation", "nu1", "profile", "bins"},
     "history": {"u_L", "N"},
     "physics": set(Physics.__dataclass_fields__),
     "run": set(DEFAULTS["run"]),
@@ -104,6 +110,25 @@ class Scene:
         i = d["initial"]
         if i["state"] not in ("rest", "steady"):
             raise ParameterError(f"parameter 'initial.state' = {i['state']!r} is not one of 'rest', 'steady'")
+        if i["preparation"] not in ("none", "overconsolidated", "loose", "profile"):
+            raise ParameterError(f"parameter 'initial.preparation' = {i['preparation']!r} is not one of "
+                                 "'none', 'overconsolidated', 'loose', 'profile'")
+        if i["preparation"] == "profile" and "profile" not in i:
+            raise ParameterError("preparation 'profile' needs 'initial.profile' = [[m/M_T, nu], ...]")
+        if i["preparation"] != "none":
+            if self.mode != "load":
+                raise ParameterError("a locked preparation needs cell.mode = 'load' (volume mode with a locked layer "
+                                     "is not implemented)")
+            if i["state"] != "rest":
+                raise ParameterError("a locked preparation starts from rest: initial.state must be 'rest'")
+        if i["preparation"] == "loose":
+            from .yield_law import critical_density
+
+            nu1 = i.get("nu1", self.material.nu1)
+            nc = critical_density(self.material, self.N(0.0))
+            if not nu1 < nc:
+                raise ParameterError(f"parameter 'initial.nu1' = {nu1!r} is not loose: it must be below the critical "
+                                     f"density {nc:.4f} under the load N(0) at the upper plate")
         if not i["T"] > 0:
             raise ParameterError(f"parameter 'initial.T' = {i['T']!r} m2 s-2 is outside the allowed range > 0")
         r = d["run"]
@@ -132,6 +157,10 @@ class Scene:
         if "H" in c:
             return float(c["H"])
         return self.material.M_T / (self.material.rho_p * c["nu_mean"])
+
+    @property
+    def preparation(self) -> str:
+        return self.data["initial"]["preparation"]
 
     @property
     def t_end(self) -> float:

@@ -19,7 +19,6 @@ from pde.solvers.base import SolverBase
 from scipy.integrate import BDF, Radau
 
 from . import operator as op
-from .jacobian import block_jacobian, block_to_sparse, dense_jacobian
 
 
 class SolverFailure(RuntimeError):
@@ -52,39 +51,6 @@ class BDFSolver(SolverBase):
         self._ode = None
 
     # ------------------------------------------------------------------------------
-    def _functions(self, K: int):
-        pde = self.pde
-        dm = pde.M / K
-        D = op.new_diag(K)
-        P = pde.P.copy()
-        uscale = max(float(np.max(np.abs(pde.u_L.v))), 1e-3)
-        stats = self.info
-        volume = pde.mode == "volume"
-
-        def fun(t, y):
-            stats["nfev"] += 1
-            u = y[:K]
-            w = y[K:]
-            out = np.empty(2 * K)
-            ok = op.evaluate(u, w, dm, pde.N(t), pde.N.slope(t), pde.u_L(t), 0.0, P, out[:K], out[K:], D)
-            if not ok:
-                stats["failed_evaluations"] += 1
-                out[:] = np.nan
-            return out
-
-        def jac(t, y):
-            stats["njev"] += 1
-            u = np.ascontiguousarray(y[:K])
-            w = np.ascontiguousarray(y[K:])
-            args = (u, w, dm, pde.N(t), pde.N.slope(t), pde.u_L(t), 0.0, P, D, uscale)
-            if volume:
-                J, _ = dense_jacobian(*args)
-                return J
-            J, _ = block_jacobian(*args)
-            return block_to_sparse(J)
-
-        return fun, jac
-
     def make_stepper(self, state, dt=None):
         """Stepping function advancing ``state`` from t_start to t_end (s); see class docstring."""
         shape = state.data.shape
@@ -92,8 +58,11 @@ class BDFSolver(SolverBase):
         self.info.update(dt=None, steps=0, nfev=0, njev=0, nlu=0, restarts=0, failed_evaluations=0,
                          stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
                          atol_lnT=self.atol_lnT, wall_time_steps=0.0)
-        fun, jac = self._functions(K)
-        atol = np.concatenate([np.full(K, self.atol_u), np.full(K, self.atol_lnT)])
+        fun, jac = self.pde.ode_functions(K, self.info)
+        n_extra = int(getattr(self.pde, "n_extra", 0))
+        atol = np.concatenate([np.full(K, self.atol_u), np.full(K, self.atol_lnT)]
+                              + ([np.atleast_1d(self.pde.extra_atol())] if n_extra else []))
+        nstate = 2 * K
         kinks = np.asarray(self.pde.breakpoints(), float)
         cls = BDF if self.method == "BDF" else Radau
         first = [self.first_step if self.first_step else (dt if dt else None)]
@@ -112,7 +81,10 @@ class BDFSolver(SolverBase):
         def stepper(state, t_start, t_end):
             t0 = time.perf_counter()
             if self._ode is None:
-                start(t_start, state.data.ravel().copy())
+                y0 = state.data.ravel().copy()
+                if n_extra:
+                    y0 = np.concatenate([y0, self.pde.get_extra()])
+                start(t_start, y0)
             ode = self._ode
             while ode.t < t_end:
                 if ode.status == "finished":
@@ -126,11 +98,20 @@ class BDFSolver(SolverBase):
                 self.info["steps"] += 1
                 self.info["nlu"] += getattr(ode, "nlu", 0) - self.info.get("_nlu_last", 0)
                 self.info["_nlu_last"] = getattr(ode, "nlu", 0)
+                if n_extra and self.pde.after_step(ode.t, ode.y):
+                    # the locked layer changed (redeposition, compaction): restart cleanly
+                    if ode.t < t_end:
+                        first[0] = ode.step_size or first[0]
+                        start(ode.t, ode.y.copy())
+                        self.info["_nlu_last"] = 0
+                        ode = self._ode
             if ode.t == t_end:
                 y = ode.y
             else:
                 y = ode.dense_output()(t_end)
-            state.data[:] = y.reshape(shape)
+            state.data[:] = y[:nstate].reshape(shape)
+            if n_extra:
+                self.pde.set_extra(y[nstate:])
             self.info["wall_time_steps"] += time.perf_counter() - t0
             self.info["last_step"] = float(ode.step_size or 0.0)
             return t_end
@@ -145,11 +126,12 @@ class BDFSolver(SolverBase):
             i = int(bad[0])
             what = f"u in cell {i}" if i < K else f"ln T in cell {i - K}"
             raise SolverFailure(f"non-finite {what} at t = {t:.6g} s")
-        u, w = y[:K], y[K:]
+        u, w = y[:K], y[K:2 * K]
         out = np.empty(2 * K)
         D = op.new_diag(K)
         P = self.pde.P.copy()
-        ok = op.evaluate(u, w, self.pde.M / K, self.pde.N(t), self.pde.N.slope(t), self.pde.u_L(t), 0.0,
+        dm = (y[2 * K] if getattr(self.pde, "n_extra", 0) else self.pde.M) / K
+        ok = op.evaluate(u, w, dm, self.pde.N(t), self.pde.N.slope(t), self.pde.u_L(t), 0.0,
                          P, out[:K], out[K:], D)
         detail = "" if ok else " (the wall conditions or the volume constraint could not be solved there)"
         jmin = int(np.argmin(w))

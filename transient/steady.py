@@ -165,6 +165,7 @@ def _solve(prob: _Problem, u, w, tol=1e-11, maxit=60):
     it_total = 0
     # pure Newton with step-size control on the natural norm
     ok = False
+    prev_nrm = math.inf
     for it in range(maxit):
         it_total += 1
         st, F = prob.step(u, w, 0.0)
@@ -180,6 +181,12 @@ def _solve(prob: _Problem, u, w, tol=1e-11, maxit=60):
         if nrm * lam < tol and lam == 1.0:
             ok = True
             break
+        # round-off floor: full steps below 1e-8 that no longer shrink (friction-dominated
+        # layers, where tau is a small difference of large N_f terms, stall near 1e-10)
+        if lam == 1.0 and prev_nrm < 1e-8 and nrm > 0.25 * prev_nrm:
+            ok = True
+            break
+        prev_nrm = nrm if lam == 1.0 else math.inf
     if ok:
         _, _, eok = prob.F(u, w)
         if eok:

@@ -1,0 +1,321 @@
+r"""Partial shearing in time: a shear layer at the upper plate over a locked layer (MODEL.md §5).
+
+The sample of mass M_T is split at the interface m = M_s(t): above it the shear layer
+(the finite-volume operator on K cells of mass M_s/K each, lower wall = the surface of
+the locked layer moving with the lower plate, e_w = e_i, tan δ = tan δ_i, φ' = φ'_i);
+below it the locked layer, rigid, moving with the lower plate and keeping the density
+it has, stored on a fine fixed grid of the mass coordinate (``bins``).
+
+Interface rules (applied in time; ``yield_time`` t_i is their only rate constant):
+
+* yield: the locked material at the interface joins the shear layer while the shear
+  stress it carries, S_b = −τ(interface), exceeds its strength σ_b max(μ_y, sin φ)
+  (σ_b = N + g M_s; μ_y from :mod:`transient.yield_law`):
+  dM_s/dt = (M_T/t_i) (S_b − S_y)/S_y.
+* redeposition: material at the bottom of the layer that can no longer shear relative to
+  the locked layer (the shear rate there, ∂u/∂y at the interface, would turn positive)
+  locks: dM_s/dt = −(M_T/t_i) (∂u/∂y)/√(g/d) · (M_s − M_seed)/M_s. Redeposited material keeps
+  its density and gets the critical-state yield friction sin φ.
+* loose material (on the loose branch of the yield law) that carries more than its
+  strength compacts in place to the density whose strength equals the stress (after each
+  accepted step); it joins the shear layer only once at the critical state.
+
+Both rates vanish in a steady state, which therefore lies on the yield line or at the end
+of the steady curve (or holds its mass below the line), whatever t_i: the tests show the
+settled state does not depend on it.
+
+Birth of a shear layer: the layer never vanishes; a seed of mass M_seed = seed·M_T
+(default 2e-3 M_T, about a hundredth of a particle diameter; a thinner seed makes the start of block sliding needlessly stiff, because its two Coulomb contacts are then nearly equal) always sits at the upper
+plate. A sample in which nothing has yielded therefore slides as a block against the upper
+plate through the seed, and a shear layer grows out of it as soon as the seed's stress
+exceeds the strength below it. M_s ≤ 2 M_seed is reported as "no shear layer" (M_s = 0,
+Δ = 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from pde import CartesianGrid, FieldCollection, ScalarField
+from pde.pdes.base import PDEBase
+
+from . import operator as op
+from .history import History
+from .model import Physics, param_vector
+from .params import Material, ParameterError
+from .yield_law import KIND_CRITICAL, KIND_DENSITY, mu_yield, nu_for_strength
+
+jit = nb.njit(cache=True, error_model="numpy")
+
+# bin states, as written to the output
+STATE_SHEARING, STATE_PACKED, STATE_REDEPOSITED, STATE_COMPACTED = 0.0, 1.0, 2.0, 3.0
+
+
+class LockedLayer:
+    """Density and state of the locked material on a fixed grid of the mass coordinate.
+
+    Bin b covers m in [b, b+1)·M_T/nb. Only bins at or below the interface are locked;
+    the values of bins above it are kept but unused.
+    """
+
+    def __init__(self, mat: Material, nu_bins: np.ndarray):
+        self.mat = mat
+        self.nu = np.asarray(nu_bins, float).copy()
+        self.nb = self.nu.size
+        self.dmb = mat.M_T / self.nb
+        self.kind = np.full(self.nb, KIND_DENSITY)
+        self.state = np.full(self.nb, STATE_PACKED)
+        self.M_mark = 0.0  # interface position after the last accepted step
+
+    @classmethod
+    def preparation(cls, mat: Material, kind: str, *, nu1: float | None = None, profile=None,
+                    bins: int = 4000) -> "LockedLayer":
+        """Uniform packing ν1 ("overconsolidated" or "loose") or a profile [[m/M_T, ν], …] ("profile")."""
+        if kind in ("overconsolidated", "loose"):
+            v = mat.nu1 if nu1 is None else float(nu1)
+            if not 0 < v < mat.nu0:
+                raise ParameterError(f"parameter 'initial.nu1' = {v!r} is outside the allowed range (0, nu0 = {mat.nu0})")
+            nu = np.full(bins, v)
+        elif kind == "profile":
+            arr = np.asarray(profile, float)
+            if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 1:
+                raise ParameterError("parameter 'initial.profile' must be a list of [m/M_T, nu] pairs")
+            if np.any(np.diff(arr[:, 0]) < 0) or np.any((arr[:, 0] < 0) | (arr[:, 0] > 1)):
+                raise ParameterError("parameter 'initial.profile': m/M_T must increase within [0, 1]")
+            if np.any((arr[:, 1] <= 0) | (arr[:, 1] >= mat.nu0)):
+                raise ParameterError(f"parameter 'initial.profile': nu outside the allowed range (0, nu0 = {mat.nu0})")
+            xb = (np.arange(bins) + 0.5) / bins
+            nu = np.interp(xb, arr[:, 0], arr[:, 1])
+        else:
+            raise ParameterError(f"parameter 'initial.preparation' = {kind!r} is not one of "
+                                 "'none', 'overconsolidated', 'loose', 'profile'")
+        return cls(mat, nu)
+
+    def height_below(self, M_s: float, nu: np.ndarray | None = None) -> float:
+        """Height (m) of the locked material below the interface m = M_s (kg/m²); ``nu``: the
+        bin densities of a snapshot instead of the current ones (bins with ν = 0 shear)."""
+        nu = self.nu if nu is None else nu
+        x = M_s / self.dmb
+        b = min(int(x), self.nb - 1)
+        frac = min(max(b + 1 - x, 0.0), 1.0)
+        h = frac * self.dmb / (self.mat.rho_p * nu[b]) if nu[b] > 0 else 0.0
+        if b + 1 < self.nb:
+            h += float(np.sum(self.dmb / (self.mat.rho_p * nu[b + 1:])))
+        return h
+
+    def snapshot(self, M_s: float):
+        """(state, ν) per bin at this instant: shearing bins carry state 0 and ν = 0."""
+        st = self.state.copy()
+        nu = self.nu.copy()
+        above = (np.arange(self.nb) + 1) * self.dmb <= M_s
+        st[above] = STATE_SHEARING
+        nu[above] = 0.0
+        return st, nu
+
+
+@jit
+def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, out, D):
+    """Rates of [u, ln T, M_s] of the shear layer; returns False where the operator failed."""
+    Ms = y[2 * K]
+    dm = Ms / K
+    u = y[:K]
+    w = y[K:2 * K]
+    ok = op.evaluate(u, w, dm, N, Ndot, Ub, 0.0, P, out[:K], out[K:2 * K], D)
+    Sb = -D[op.R_TAU, K]
+    gb = D[op.R_GAMMA, K]
+    sig = N + P[op.GRAV] * Ms
+    nb = bnu.size
+    ib = min(int(Ms / dmb), nb - 1)
+    mu = mu_yield(bnu[ib], sig, bkind[ib], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
+    if mu < lawp[4]:
+        mu = lawp[4]  # loose material compacts instead of joining the layer
+    Sy = sig * mu
+    rate = 0.0
+    if Sb > Sy and Ms < MT * (1.0 - 1e-9):
+        rate += MT / ti * (Sb - Sy) / Sy
+    if gb > 0.0:
+        rate -= MT / ti * gb / gref * (Ms - Mseed) / Ms
+    out[2 * K] = rate
+    if rate != 0.0:
+        T = np.exp(w)
+        op.add_remap(u, T, dm, rate, Ub, Tin, out[:K], out[K:2 * K])
+    return ok
+
+
+@jit
+def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, D, uscale):
+    n = 2 * K + 1
+    f0 = np.empty(n)
+    f1 = np.empty(n)
+    _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, f0, D)
+    J = np.empty((n, n))
+    yp = y.copy()
+    for j in range(n):
+        if j < K:
+            h = 1e-8 * max(abs(y[j]), uscale)
+        elif j < 2 * K:
+            h = 1e-8 * max(abs(y[j]), 1.0)
+        else:
+            h = 1e-7 * y[j]
+        yp[j] = y[j] + h
+        hh = yp[j] - y[j]
+        _layer_rates(yp, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, f1, D)
+        for i in range(n):
+            J[i, j] = (f1[i] - f0[i]) / hh
+        yp[j] = y[j]
+    return J
+
+
+class LockedLayerPDE(PDEBase):
+    r"""Shear layer over a locked layer: the equations of :class:`~transient.pde.GranularShearPDE`
+    on the layer m ∈ [0, M_s(t)], plus the interface law for M_s (module docstring)::
+
+        ∂u/∂t|_ξ = −∂τ/∂m + remap,   (3/2) ∂T/∂t|_ξ = … (as GranularShearPDE) + remap,
+        dM_s/dt  = (M_T/t_i)[(S_b − S_y)_+/S_y − (∂u/∂y|_b)_+ (M_s − M_seed)/(M_s √(g/d))]
+
+    in the layer's own coordinate ξ = m/M_s ∈ [0, 1]. Fields ``u`` and ``lnT`` live on a
+    py-pde grid over ξ; M_s (kg/m²) is the extra unknown (``get_extra``/``set_extra``).
+    """
+
+    explicit_time_dependence = True
+    check_implementation = False
+    n_extra = 1
+
+    def __init__(self, mat: Material, physics: Physics, *, u_L: History, N: History, locked: LockedLayer,
+                 M_s0: float | None = None, seed: float = 2e-3, yield_time: float = 0.01,
+                 T_in: float = 1e-8):
+        super().__init__()
+        self.mat = mat
+        self.physics = physics
+        self.u_L = u_L
+        self.N = N
+        self.mode = "load"
+        self.locked = locked
+        self.M = mat.M_T  # the whole sample; the layer is M_s
+        self.M_seed = seed * mat.M_T
+        self.M_s = max(M_s0 if M_s0 is not None else self.M_seed, self.M_seed)
+        self.yield_time = float(yield_time)
+        self.T_in = float(T_in)
+        self.P = param_vector(mat, physics, bottom="interface")
+        self.gref = math.sqrt(max(mat.g, 1e-12) / mat.d)
+        self.lawp = np.array([math.log(mat.Fr) if mat.Fr > 0 else -745.0, mat.n, mat.nu0, mat.nu1,
+                              mat.sin_phi, mat.tan_phi_y, mat.beta_y])
+        self.locked.M_mark = self.M_s
+        self.events: list[tuple[float, str, float]] = []
+
+    # py-pde plumbing ------------------------------------------------------------------
+    def grid(self, points: int) -> CartesianGrid:
+        """Uniform grid over the layer's normalised mass coordinate ξ ∈ [0, 1]."""
+        return CartesianGrid([[0.0, 1.0]], [points], periodic=False)
+
+    def state(self, grid, u, T) -> FieldCollection:
+        return FieldCollection([ScalarField(grid, np.asarray(u, float), label="u"),
+                                ScalarField(grid, np.log(np.asarray(T, float)), label="lnT")])
+
+    def breakpoints(self) -> np.ndarray:
+        return np.unique(np.concatenate([self.u_L.kinks(), self.N.kinks()]))
+
+    def get_extra(self) -> np.ndarray:
+        return np.array([self.M_s])
+
+    def set_extra(self, v) -> None:
+        self.M_s = float(v[0])
+
+    def extra_atol(self) -> float:
+        return 1e-8 * self.mat.M_T
+
+    def _args(self, t):
+        return (self.N(t), self.N.slope(t), self.u_L(t), self.P, self.mat.M_T, self.M_seed,
+                self.yield_time, self.gref, self.T_in, self.locked.nu, self.locked.kind,
+                self.locked.dmb, self.lawp)
+
+    def evaluate(self, data: np.ndarray, t: float, M_s: float | None = None):
+        """Rates (2, K), diagnostics D and success flag; the rate of M_s is in D[R_SCAL, NSCAL−1]."""
+        K = data.shape[1]
+        y = np.concatenate([data.ravel(), [self.M_s if M_s is None else M_s]])
+        out = np.empty(2 * K + 1)
+        D = op.new_diag(K)
+        ok = _layer_rates(y, K, *self._args(t), out, D)
+        D[op.R_SCAL, op.NSCAL - 1] = out[-1]
+        return out[:2 * K].reshape(2, K), D, ok
+
+    def evolution_rate(self, state, t=0):  # type: ignore
+        out, _, ok = self.evaluate(state.data, t)
+        res = state.copy()
+        res.data[:] = out if ok else np.nan
+        return res
+
+    def ode_functions(self, K: int, stats: dict):
+        """(fun, jac) of y = [u, ln T, M_s] for the implicit steppers (dense Jacobian)."""
+        D = op.new_diag(K)
+        uscale = max(float(np.max(np.abs(self.u_L.v))), 1e-3)
+
+        def fun(t, y):
+            stats["nfev"] = stats.get("nfev", 0) + 1
+            out = np.empty(2 * K + 1)
+            if not y[2 * K] > 0:
+                out[:] = np.nan
+                return out
+            ok = _layer_rates(np.ascontiguousarray(y), K, *self._args(t), out, D)
+            if not ok:
+                stats["failed_evaluations"] = stats.get("failed_evaluations", 0) + 1
+                out[:] = np.nan
+            return out
+
+        def jac(t, y):
+            stats["njev"] = stats.get("njev", 0) + 1
+            return _layer_jacobian(np.ascontiguousarray(y), K, *self._args(t), D, uscale)
+
+        return fun, jac
+
+    # interface bookkeeping after each accepted step --------------------------------
+    def after_step(self, t: float, y: np.ndarray) -> bool:
+        """Record redeposited bins and compact loose locked bins; True if the locked layer
+        changed in a way the right-hand side sees (then the stepper restarts)."""
+        K = (y.size - 1) // 2
+        M_s = float(y[-1])
+        L = self.locked
+        changed = False
+        if M_s < L.M_mark - 1e-12 * self.mat.M_T:
+            _, D, _ = self.evaluate(y[:2 * K].reshape(2, K), t, M_s)
+            nu_b = D[op.R_NU, K - 1]
+            b0 = int(math.floor(M_s / L.dmb))
+            b1 = int(math.ceil(L.M_mark / L.dmb))
+            for b in range(max(b0, 0), min(b1, L.nb)):
+                if (b + 0.5) * L.dmb >= M_s:
+                    L.nu[b] = nu_b
+                    L.kind[b] = KIND_CRITICAL
+                    L.state[b] = STATE_REDEPOSITED
+                    changed = True
+            self.events.append((t, "redeposit", M_s))
+        L.M_mark = M_s
+        # compaction of loose locked material that carries more than its strength
+        _, D, _ = self.evaluate(y[:2 * K].reshape(2, K), t, M_s)
+        S = -D[op.R_TAU, K]
+        if S > 0:
+            g = self.P[op.GRAV]
+            N = self.N(t)
+            b_start = int(math.ceil(M_s / L.dmb))
+            m = (np.arange(b_start, L.nb) + 0.5) * L.dmb
+            if m.size:
+                sig = N + g * m
+                lp = self.lawp
+                idx = np.arange(b_start, L.nb)
+                for b, s in zip(idx, sig):
+                    if L.kind[b] > 0.5:
+                        continue
+                    mu = mu_yield(L.nu[b], s, L.kind[b], lp[0], lp[1], lp[2], lp[3], lp[4], lp[5], lp[6])
+                    if mu < lp[4] and s * mu < S:
+                        target = min(S / s, lp[4])
+                        L.nu[b] = nu_for_strength(target, s, lp[0], lp[1], lp[2], lp[3], lp[4], lp[5], lp[6])
+                        L.state[b] = STATE_COMPACTED
+        return changed
+
+    # output helpers ------------------------------------------------------------------
+    def height(self, data: np.ndarray, t: float, M_s: float) -> tuple[float, float]:
+        """(H, Δ) in m: locked height below M_s plus the layer thickness."""
+        _, D, _ = self.evaluate(data, t, M_s)
+        Delta = D[op.R_SCAL, op.S_H]
+        return self.locked.height_below(M_s) + Delta, Delta
