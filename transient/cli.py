@@ -82,13 +82,10 @@ def _cmd_run(args) -> int:
     if args.solver:
         sets.append(f'run.solver="{args.solver}"')
     if args.restart:
-        scene = load_scene(None, sets=sets) if False else None
-        from .scene import Scene  # noqa: F401
-
-        class _S:  # overrides only; the scene itself comes from the restart file
+        class _Overrides:  # the scene itself comes from the restart file
             overrides = sets
 
-        res = run_scene(_S(), args.output, restart=args.restart, progress=not args.no_progress)
+        res = run_scene(_Overrides(), args.output, restart=args.restart, progress=not args.no_progress)
     else:
         scene = load_scene(args.scene, sets=sets)
         out = args.output or str(Path("outputs") / ((Path(args.scene).stem if args.scene else "default") + ".nc"))
@@ -145,6 +142,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
     except ParameterError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -154,7 +154,5 @@ def main(argv=None) -> int:
         if isinstance(e, NoSolution):
             print(f"no solution: {e}", file=sys.stderr)
             return 3
-        if isinstance(e, KeyboardInterrupt):
-            return 130
         print(f"error: {type(e).__name__}: {e}", file=sys.stderr)
         return 1

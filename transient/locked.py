@@ -13,9 +13,13 @@ Interface rules (applied in time; ``yield_time`` t_i is their only rate constant
   (σ_b = N + g M_s; μ_y from :mod:`transient.yield_law`):
   dM_s/dt = (M_T/t_i) (S_b − S_y)/S_y.
 * redeposition: material at the bottom of the layer that can no longer shear relative to
-  the locked layer (the shear rate there, ∂u/∂y at the interface, would turn positive)
-  locks: dM_s/dt = −(M_T/t_i) (∂u/∂y)/√(g/d) · (M_s − M_seed)/M_s. Redeposited material keeps
-  its density and gets the critical-state yield friction sin φ.
+  the locked layer locks: the shear rate there, ∂u/∂y at the interface (negative in
+  forward shear), has risen to the creep rate of the smoothed Coulomb law, −γ_c with
+  γ_c = 5 ``eps_shear`` (a steady solution of the exact law would need it to turn positive;
+  the smoothed law creeps instead): dM_s/dt = −(M_T/t_i) (∂u/∂y + γ_c)/√(g/d) · (M_s − M_seed)/M_s.
+  Redeposited material keeps its density and gets the critical-state yield friction sin φ.
+  At a settled redeposition point ∂u/∂y = −γ_c instead of 0; the shift vanishes with
+  eps_shear (tests: < 1 % in M_s at the default 0.05 1/s).
 * loose material (on the loose branch of the yield law) that carries more than its
   strength compacts in place to the density whose strength equals the stress (after each
   accepted step); it joins the shear layer only once at the critical state.
@@ -126,17 +130,26 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb
     Sb = -D[op.R_TAU, K]
     gb = D[op.R_GAMMA, K]
     sig = N + P[op.GRAV] * Ms
+    # strength interpolated linearly between bin centres: a layered sample then has a
+    # continuous (kinked) yield stress, which an implicit stepper can cross
     nb = bnu.size
-    ib = min(int(Ms / dmb), nb - 1)
-    mu = mu_yield(bnu[ib], sig, bkind[ib], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
-    if mu < lawp[4]:
-        mu = lawp[4]  # loose material compacts instead of joining the layer
+    x = Ms / dmb - 0.5
+    i0 = min(max(int(math.floor(x)), 0), nb - 1)
+    i1 = min(i0 + 1, nb - 1)
+    fr = min(max(x - i0, 0.0), 1.0)
+    mu0 = mu_yield(bnu[i0], sig, bkind[i0], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
+    mu1 = mu_yield(bnu[i1], sig, bkind[i1], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
+    # loose material compacts instead of joining the layer
+    mu = (1.0 - fr) * max(mu0, lawp[4]) + fr * max(mu1, lawp[4])
     Sy = sig * mu
     rate = 0.0
     if Sb > Sy and Ms < MT * (1.0 - 1e-9):
         rate += MT / ti * (Sb - Sy) / Sy
-    if gb > 0.0:
-        rate -= MT / ti * gb / gref * (Ms - Mseed) / Ms
+    # the bottom of the layer no longer shears once its rate is down to the creep of the
+    # smoothed Coulomb law (|∂u/∂y| ≤ 5 eps_shear) or reversed
+    gc = 5.0 * P[op.EPS_G]
+    if gb > -gc:
+        rate -= MT / ti * (gb + gc) / gref * (Ms - Mseed) / Ms
     out[2 * K] = rate
     if rate != 0.0:
         T = np.exp(w)
@@ -168,12 +181,45 @@ def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, 
     return J
 
 
+@jit
+def _compact(nu, kind, state, dmb, Ms, N, g, S, lawp):
+    """Compact, in place, every locked bin on the loose branch whose yield stress is below S
+    (Pa) to the density whose strength equals S (capped at the critical state); returns
+    how many bins changed."""
+    nb = nu.size
+    b0 = int(math.ceil(Ms / dmb))
+    n = 0
+    for b in range(max(b0, 0), nb):
+        if kind[b] > 0.5:
+            continue
+        s = N + g * (b + 0.5) * dmb
+        mu = mu_yield(nu[b], s, kind[b], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
+        if mu < lawp[4] and s * mu < S:
+            target = min(S / s, lawp[4])
+            nu[b] = nu_for_strength(target, s, lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
+            state[b] = STATE_COMPACTED
+            n += 1
+    return n
+
+
+@jit
+def _loose_mask(nu, kind, dmb, N, g, lawp):
+    nb = nu.size
+    out = np.zeros(nb, dtype=np.bool_)
+    for b in range(nb):
+        if kind[b] > 0.5:
+            continue
+        s = N + g * (b + 0.5) * dmb
+        out[b] = mu_yield(nu[b], s, kind[b], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6]) < lawp[4] * (1 - 1e-9)
+    return out
+
+
 class LockedLayerPDE(PDEBase):
     r"""Shear layer over a locked layer: the equations of :class:`~transient.pde.GranularShearPDE`
     on the layer m ∈ [0, M_s(t)], plus the interface law for M_s (module docstring)::
 
         ∂u/∂t|_ξ = −∂τ/∂m + remap,   (3/2) ∂T/∂t|_ξ = … (as GranularShearPDE) + remap,
-        dM_s/dt  = (M_T/t_i)[(S_b − S_y)_+/S_y − (∂u/∂y|_b)_+ (M_s − M_seed)/(M_s √(g/d))]
+        dM_s/dt  = (M_T/t_i)[(S_b − S_y)_+/S_y − (∂u/∂y|_b + γ_c)_+ (M_s − M_seed)/(M_s √(g/d))]
 
     in the layer's own coordinate ξ = m/M_s ∈ [0, 1]. Fields ``u`` and ``lnT`` live on a
     py-pde grid over ξ; M_s (kg/m²) is the extra unknown (``get_extra``/``set_extra``).
@@ -203,6 +249,8 @@ class LockedLayerPDE(PDEBase):
         self.lawp = np.array([math.log(mat.Fr) if mat.Fr > 0 else -745.0, mat.n, mat.nu0, mat.nu1,
                               mat.sin_phi, mat.tan_phi_y, mat.beta_y])
         self.locked.M_mark = self.M_s
+        self.locked.has_loose = bool(np.any(_loose_mask(locked.nu, locked.kind, locked.dmb, N(0.0),
+                                                        self.P[op.GRAV], self.lawp)))
         self.events: list[tuple[float, str, float]] = []
 
     # py-pde plumbing ------------------------------------------------------------------
@@ -278,39 +326,32 @@ class LockedLayerPDE(PDEBase):
         M_s = float(y[-1])
         L = self.locked
         changed = False
-        if M_s < L.M_mark - 1e-12 * self.mat.M_T:
+        # redeposition: bins the interface has moved up past are locked again (the seed
+        # region m < 2 M_seed always shears and is never marked)
+        if M_s < L.M_mark - 1e-12 * self.mat.M_T and L.M_mark > 2.0 * self.M_seed:
             _, D, _ = self.evaluate(y[:2 * K].reshape(2, K), t, M_s)
             nu_b = D[op.R_NU, K - 1]
             b0 = int(math.floor(M_s / L.dmb))
             b1 = int(math.ceil(L.M_mark / L.dmb))
+            marked = False
             for b in range(max(b0, 0), min(b1, L.nb)):
-                if (b + 0.5) * L.dmb >= M_s:
+                mc = (b + 0.5) * L.dmb
+                if M_s <= mc < L.M_mark and mc >= 2.0 * self.M_seed:
                     L.nu[b] = nu_b
                     L.kind[b] = KIND_CRITICAL
                     L.state[b] = STATE_REDEPOSITED
-                    changed = True
-            self.events.append((t, "redeposit", M_s))
+                    marked = True
+            if marked and (not self.events or self.events[-1][1] != "redeposit"):
+                self.events.append((t, "redeposit", M_s))
         L.M_mark = M_s
         # compaction of loose locked material that carries more than its strength
-        _, D, _ = self.evaluate(y[:2 * K].reshape(2, K), t, M_s)
-        S = -D[op.R_TAU, K]
-        if S > 0:
-            g = self.P[op.GRAV]
-            N = self.N(t)
-            b_start = int(math.ceil(M_s / L.dmb))
-            m = (np.arange(b_start, L.nb) + 0.5) * L.dmb
-            if m.size:
-                sig = N + g * m
-                lp = self.lawp
-                idx = np.arange(b_start, L.nb)
-                for b, s in zip(idx, sig):
-                    if L.kind[b] > 0.5:
-                        continue
-                    mu = mu_yield(L.nu[b], s, L.kind[b], lp[0], lp[1], lp[2], lp[3], lp[4], lp[5], lp[6])
-                    if mu < lp[4] and s * mu < S:
-                        target = min(S / s, lp[4])
-                        L.nu[b] = nu_for_strength(target, s, lp[0], lp[1], lp[2], lp[3], lp[4], lp[5], lp[6])
-                        L.state[b] = STATE_COMPACTED
+        if L.has_loose:
+            _, D, _ = self.evaluate(y[:2 * K].reshape(2, K), t, M_s)
+            S = -D[op.R_TAU, K]
+            if S > 0:
+                n_c = _compact(L.nu, L.kind, L.state, L.dmb, M_s, self.N(t), self.P[op.GRAV], S, self.lawp)
+                if n_c == 0:
+                    L.has_loose = bool(np.any(_loose_mask(L.nu, L.kind, L.dmb, self.N(t), self.P[op.GRAV], self.lawp)))
         return changed
 
     # output helpers ------------------------------------------------------------------

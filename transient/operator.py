@@ -26,7 +26,7 @@ and the two nearest centres, equal the Johnson–Jackson wall stress and wall en
 Regularisations (documented in the README):
 * thermal-speed floor: every √T (in μ_c, κ, the f4 flux, I, the wall terms) is √(T + T_floor);
   p_c uses T itself. The settled state changes by O(T_floor/T).
-* Coulomb sign: s(x) = x/√(x² + ε²) with ε = ``eps_shear`` (1/s) in the bulk and
+* Coulomb sign: s(x) = tanh(x/ε) with ε = ``eps_shear`` (1/s) in the bulk and
   ``eps_slip`` (m/s) at the walls; ε = 0 selects the physical branch of steady forward
   shear (∂u/∂y < 0, material slower than the lower wall and faster than the upper one).
 """
@@ -62,9 +62,13 @@ SQ3PI = math.sqrt(3.0) * math.pi
 
 @jit
 def sgn(x, eps, fixed):
-    """Smoothed sign x/√(x²+ε²); for ε = 0 the fixed sign of the physical steady branch."""
+    """Smoothed sign tanh(x/ε); for ε = 0 the fixed sign of the physical steady branch.
+
+    tanh rather than x/√(x²+ε²): its error 2 exp(−2|x|/ε) vanishes exponentially away from
+    the creep band |x| ≲ ε, so where the shear rate is small but real (the bottom of a
+    layer near the end of its steady curve) the smoothed law already is the exact one."""
     if eps > 0.0:
-        return x / math.sqrt(x * x + eps * eps)
+        return math.tanh(x / eps)
     return fixed
 
 

@@ -164,9 +164,9 @@ def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Pat
     grid = eq.grid(K)
     if old is not None:
         t0 = float(old.time.values[-1])
-        state = eq.state(grid, old.u.values[-1], np.exp(old.lnT.values[-1]))
         if old.sizes["cell"] != K:
-            raise ValueError("the restart file has a different number of cells than the scene")
+            raise ValueError(f"the restart file has {old.sizes['cell']} cells, the scene asks for {K} (run.points)")
+        state = eq.state(grid, old.u.values[-1], np.exp(old.lnT.values[-1]))
     elif scene.preparation != "none":
         state = eq.state(grid, np.zeros(K), np.full(K, float(scene.data["initial"]["T"])))
     else:

@@ -110,6 +110,9 @@ class Scene:
         i = d["initial"]
         if i["state"] not in ("rest", "steady"):
             raise ParameterError(f"parameter 'initial.state' = {i['state']!r} is not one of 'rest', 'steady'")
+        if i["state"] == "steady" and not self.u_L(0.0) > 0:
+            raise ParameterError("initial.state = 'steady' needs u_L(0) > 0 (the steady solution at the start of the "
+                                 "history); start from 'rest' or begin the u_L table above 0")
         if i["preparation"] not in ("none", "overconsolidated", "loose", "profile"):
             raise ParameterError(f"parameter 'initial.preparation' = {i['preparation']!r} is not one of "
                                  "'none', 'overconsolidated', 'loose', 'profile'")
