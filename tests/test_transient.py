@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from transient.model import Physics
 import xarray as xr
 from scipy.integrate import BDF, simpson, trapezoid
 
@@ -246,7 +248,7 @@ def test_start_up_from_rest_approaches_steady_state(settled):
 @pytest.mark.parametrize("name", ["default", "volume_glass"])
 @pytest.mark.parametrize("sets, tol", [
     (("physics.T_floor=5e-11",), 1e-6),
-    (("physics.eps_shear=0.005", "physics.eps_slip=2.5e-5"), 1e-5),
+    ((f"physics.eps_shear={Physics().eps_shear / 2}", f"physics.eps_slip={Physics().eps_slip / 2}"), 1e-5),
 ])
 def test_regularisations_do_not_move_the_settled_state(settled, name, sets, tol):
     """Measured: T_floor halved 1e-9 (load), 7e-9 (volume); both eps halved 8e-8 (load),

@@ -15,7 +15,7 @@ Interface rules (applied in time; ``yield_time`` t_i is their only rate constant
 * redeposition: material at the bottom of the layer that can no longer shear relative to
   the locked layer locks: the shear rate there, ∂u/∂y at the interface (negative in
   forward shear), has risen to the creep rate of the smoothed Coulomb law, −γ_c with
-  γ_c = 5 ``eps_shear`` (a steady solution of the exact law would need it to turn positive;
+  γ_c = 3 ``eps_shear`` (a steady solution of the exact law would need it to turn positive;
   the smoothed law creeps instead): dM_s/dt = −(M_T/t_i) (∂u/∂y + γ_c)/√(g/d) · (M_s − M_seed)/M_s.
   Redeposited material keeps its density and gets the critical-state yield friction sin φ.
   At a settled redeposition point ∂u/∂y = −γ_c instead of 0; the shift vanishes with
@@ -146,8 +146,8 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb
     if Sb > Sy and Ms < MT * (1.0 - 1e-9):
         rate += MT / ti * (Sb - Sy) / Sy
     # the bottom of the layer no longer shears once its rate is down to the creep of the
-    # smoothed Coulomb law (|∂u/∂y| ≤ 5 eps_shear) or reversed
-    gc = 5.0 * P[op.EPS_G]
+    # smoothed Coulomb law (|∂u/∂y| ≤ 3 eps_shear) or reversed
+    gc = 3.0 * P[op.EPS_G]
     if gb > -gc:
         rate -= MT / ti * (gb + gc) / gref * (Ms - Mseed) / Ms
     out[2 * K] = rate

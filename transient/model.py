@@ -39,7 +39,7 @@ class Physics:
     gradnu_flux: bool = True
     compression: bool = True
     T_floor: float = 1e-10
-    eps_shear: float = 0.01
+    eps_shear: float = 0.05
     eps_slip: float = 5e-5
     yield_time: float = 0.01
     seed: float = 2e-3

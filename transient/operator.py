@@ -26,7 +26,7 @@ and the two nearest centres, equal the Johnson–Jackson wall stress and wall en
 Regularisations (documented in the README):
 * thermal-speed floor: every √T (in μ_c, κ, the f4 flux, I, the wall terms) is √(T + T_floor);
   p_c uses T itself. The settled state changes by O(T_floor/T).
-* Coulomb sign: s(x) = tanh(x/ε) with ε = ``eps_shear`` (1/s) in the bulk and
+* Coulomb sign: s(x) = tanh(x/ε) in the bulk (x/√(x²+ε²) at the walls, see sgn_wall) with ε = ``eps_shear`` (1/s) in the bulk and
   ``eps_slip`` (m/s) at the walls; ε = 0 selects the physical branch of steady forward
   shear (∂u/∂y < 0, material slower than the lower wall and faster than the upper one).
 """
@@ -69,6 +69,19 @@ def sgn(x, eps, fixed):
     layer near the end of its steady curve) the smoothed law already is the exact one."""
     if eps > 0.0:
         return math.tanh(x / eps)
+    return fixed
+
+
+@jit
+def sgn_wall(x, eps, fixed):
+    """Smoothed sign x/√(x²+ε²) of a wall slip; ε = 0: the fixed sign of forward shear.
+
+    The slow algebraic tail is kept at the walls on purpose: a thin layer sliding between
+    two Coulomb contacts of nearly equal strength (the seed of a shear layer, a block
+    sliding against the upper plate) has an undetermined velocity with an exactly
+    saturating law; the tail makes the friction grow a little with slip and fixes it."""
+    if eps > 0.0:
+        return x / math.sqrt(x * x + eps * eps)
     return fixed
 
 
@@ -157,7 +170,7 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out):
     slip = U - uw  # wall velocity relative to the material
     if P[SW_SLIP] > 0.5:
         fixed = -1.0 if top else 1.0
-        fw = Cw * slip + nfw * tand * sgn(slip, P[EPS_U], fixed)
+        fw = Cw * slip + nfw * tand * sgn_wall(slip, P[EPS_U], fixed)
         r1 = tau - fw if top else tau + fw
     else:
         r1 = 0.0
