@@ -119,7 +119,7 @@ def run_case(c: Case, K: int, cap: float) -> dict:
     r = bt.run_bdf(eq, state, c.t_end, times, rtol=RTOL, cap=cap)
     wall = time.perf_counter() - w0
     info = r.extra.get("solver_info", {})
-    out = {"case": c.name, "K": K, "t_end": c.t_end, "steps": r.steps, "nlu": r.nlu, "njev": r.njev,
+    out = {"case": c.name, "outcome": "", "K": K, "t_end": c.t_end, "steps": r.steps, "nlu": r.nlu, "njev": r.njev,
            "failed_evaluations": r.extra.get("failed_evaluations", 0), "restarts": info.get("restarts", ""),
            "run_time_s": wall, "t_reached": r.t_reached, "S": math.nan, "H": math.nan, "S_steady": math.nan,
            "H_steady": math.nan, "rel_S": math.nan, "rel_H": math.nan, "still": math.nan, "message": r.message}

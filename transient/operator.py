@@ -193,9 +193,14 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out):
     out[6] = Dw
     out[7] = Ww
     out[8] = Gu
-    # magnitudes of the terms, for a convergence test at the level of round-off
-    out[9] = abs(mu * Gu) + nfw * (P[SINPHI] + tand) + abs(Cw * slip) + 1e-300
-    out[10] = abs(q) + Dw + Ww + 1e-300
+    # magnitudes of the terms, for a convergence test at the level of round-off: the
+    # individual gradient terms count, not only the net flux (near-adiabatic walls, e_w = 1)
+    gu_abs = abs(c0 * uw) + abs(c1 * f1v[0]) + abs(c2 * f2v[0])
+    gT_abs = abs(c0 * Tw) + abs(c1 * f1v[1]) + abs(c2 * f2v[1])
+    gn_abs = abs(c0 * nuw) + abs(c1 * f1v[2]) + abs(c2 * f2v[2])
+    out[9] = abs(mu * Gu) + mu * gu_abs + nfw * (P[SINPHI] + tand) + abs(Cw * slip) + 1e-300
+    out[10] = (abs(q) + Dw + Ww + rho * d * sT * f3_s(nuw, eta, nu0) * gT_abs
+               + rho * d * Tw * sT * abs(f4_s(nuw, eta, nu0)) * gn_abs + 1e-300)
 
 
 @jit
@@ -405,6 +410,14 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     term vanishes in every steady state.
     """
     K = u.size
+    for j in range(K):
+        if not (math.isfinite(u[j]) and math.isfinite(w[j])):
+            # a trial state of the stepper left the finite numbers: fail at once instead of
+            # letting every iteration below run to its limit
+            for i in range(K):
+                du[i] = math.nan
+                dw[i] = math.nan
+            return False
     rho = P[RHO]
     d = P[DIAM]
     eta = P[ETA]

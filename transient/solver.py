@@ -77,6 +77,7 @@ class BDFSolver(SolverBase):
             self._ode = cls(fun, t, y, t_bound, rtol=self.rtol, atol=atol, jac=jac,
                             max_step=self.max_step, vectorized=False, **kw)
             self.info["restarts"] += 1
+            self.info["_nlu_last"] = 0  # the new stepper counts its LU factorisations from 0
 
         def stepper(state, t_start, t_end):
             t0 = time.perf_counter()
@@ -103,7 +104,6 @@ class BDFSolver(SolverBase):
                     if ode.t < t_end:
                         first[0] = ode.step_size or first[0]
                         start(ode.t, ode.y.copy())
-                        self.info["_nlu_last"] = 0
                         ode = self._ode
             if ode.t == t_end:
                 y = ode.y
