@@ -49,8 +49,8 @@ MODE_VOLUME, H_TARGET, N_LAST = 25, 26, 27
 NPARAM = 28
 
 # rows of the diagnostics array D (shape (NDIAG, max(K+1, NSCAL)))
-R_NU, R_T, R_TAU, R_Q, R_HEAT, R_DISS, R_COMP, R_PC, R_NF, R_Y, R_GAMMA, R_SCAL = range(12)
-NDIAG = 12
+R_NU, R_T, R_TAU, R_Q, R_HEAT, R_DISS, R_COMP, R_PC, R_NF, R_Y, R_GAMMA, R_SCAL, R_TAUF = range(13)
+NDIAG = 13
 # columns of the scalar row
 S_N, S_NDOT, S_UWT, S_TWT, S_NUWT, S_UWB, S_TWB, S_NUWB, S_H, S_DT, S_WT, S_DB, S_WB, S_FAIL = range(14)
 NSCAL = 16
@@ -193,6 +193,7 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out):
     out[6] = Dw
     out[7] = Ww
     out[8] = Gu
+    out[11] = nfw * P[SINPHI] * sgn(Gu, P[EPS_G], -1.0)  # frictional part of tau at the wall
     # magnitudes of the terms, for a convergence test at the level of round-off: the
     # individual gradient terms count, not only the net flux (near-adiabatic walls, e_w = 1)
     gu_abs = abs(c0 * uw) + abs(c1 * f1v[0]) + abs(c2 * f2v[0])
@@ -262,7 +263,7 @@ def _solve_u(lw, top, U, sig, f1v, f2v, y1, y2, P, r, uscale):
 @jit
 def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale):
     """Robust fallback: nested one-dimensional bracketed solves, u_w inside ln T_w."""
-    r = np.empty(11)
+    r = np.empty(12)
     l0 = math.log(max(f1v[1], 1e-300))
     a = l0 - 1.0
     b = l0 + 1.0
@@ -323,8 +324,8 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
     lw = math.log(max(f1v[1], 1e-300))
     if P[SW_SLIP] < 0.5:
         uw = U
-    r = np.empty(11)
-    rp = np.empty(11)
+    r = np.empty(12)
+    rp = np.empty(12)
     ok = False
     uscale = max(abs(U), abs(f1v[0]), abs(f2v[0]), 1e-9)
     for it in range(30):
@@ -485,7 +486,8 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         gm = (u[a] - u[b]) / dy
         gam[f] = gm
         mu = rho * d * sT * f2_s(nfc, eta, alpha, nu0)
-        tau[f] = mu * gm + _nf(nfc, P) * sinphi * sgn(gm, P[EPS_G], -1.0)
+        D[R_TAUF, f] = _nf(nfc, P) * sinphi * sgn(gm, P[EPS_G], -1.0)
+        tau[f] = mu * gm + D[R_TAUF, f]
         qq = -rho * d * sT * f3_s(nfc, eta, nu0) * (T[a] - T[b]) / dy
         if P[SW_GRADNU] > 0.5:
             qq -= rho * d * Tfc * sT * f4_s(nfc, eta, nu0) * (nu[a] - nu[b]) / dy
@@ -494,7 +496,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         heat[a] += pw
         heat[b] += pw
     # walls
-    res = np.empty(11)
+    res = np.empty(12)
     c1 = np.empty(3)
     c2 = np.empty(3)
     S = D[R_SCAL]
@@ -515,6 +517,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         ok = ok and wok
         fidx = 0 if top else K
         tau[fidx] = res[2]
+        D[R_TAUF, fidx] = res[11]
         q[fidx] = res[3]
         heat[i1] += res[5]
         gam[fidx] = res[8]

@@ -48,6 +48,8 @@ PROFILES = {
     "N_f": ("Pa", "frictional normal stress", "cell"),
     "sigma_yy": ("Pa", "total normal stress", "cell"),
     "tau": ("Pa", "shear stress tau_xy (negative in forward shear)", "face"),
+    "tau_c": ("Pa", "collisional part of tau_xy, mu_c du/dy", "face"),
+    "tau_f": ("Pa", "frictional part of tau_xy, N_f sin(phi) sgn(du/dy)", "face"),
     "q": ("W m-2", "upward pseudo-thermal energy flux", "face"),
     "dudy": ("s-1", "shear rate du/dy", "face"),
     "state_locked": ("1", "1 where the cell is locked (not shearing), else 0", "cell"),
@@ -102,7 +104,8 @@ def records(eq, times, states, *, lock_rate: float, extras=None, bins=None) -> d
             "u": s[0].copy(), "T": D[op.R_T, :K].copy(), "nu": D[op.R_NU, :K].copy(),
             "y": D[op.R_Y, :K] + H_lock, "p_c": D[op.R_PC, :K].copy(), "N_f": D[op.R_NF, :K].copy(),
             "sigma_yy": sc[op.S_N] + eq.P[op.GRAV] * (np.arange(K) + 0.5) * dm,
-            "tau": D[op.R_TAU, : K + 1].copy(), "q": D[op.R_Q, : K + 1].copy(), "dudy": gam.copy(),
+            "tau": D[op.R_TAU, : K + 1].copy(),
+            "tau_c": D[op.R_TAU, : K + 1] - D[op.R_TAUF, : K + 1], "tau_f": D[op.R_TAUF, : K + 1].copy(), "q": D[op.R_Q, : K + 1].copy(), "dudy": gam.copy(),
             "state_locked": locked.astype(float),
         }
         for k, v in vals.items():
