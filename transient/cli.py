@@ -22,6 +22,17 @@ def _material(args):
     return material(args.material, **over)
 
 
+def _emit(out: dict, as_json: bool) -> int:
+    """Print a result as one JSON object or as aligned ``key value`` lines."""
+    if as_json:
+        print(json.dumps(out))
+    else:
+        width = max(len(k) for k in out)
+        for k, v in out.items():
+            print(f"{k:{width}s} {v}")
+    return 0
+
+
 def _cmd_steady(args) -> int:
     from . import steady
 
@@ -47,13 +58,7 @@ def _cmd_steady(args) -> int:
             raise steady.NoSolution(
                 f"complete shearing does not exist at u_L = {args.uL} m/s: the shear rate at the lower plate would "
                 f"reverse (below the terminus); try --partial or a larger --uL")
-    out = res.as_json()
-    if args.json:
-        print(json.dumps(out))
-    else:
-        for k, v in out.items():
-            print(f"{k:10s} {v}")
-    return 0
+    return _emit(res.as_json(), args.json)
 
 
 def _cmd_terminus(args) -> int:
@@ -66,12 +71,7 @@ def _cmd_terminus(args) -> int:
     out = {k: (bool(v) if k == "converged" else float(v)) for k, v in r.items() if k != "result"}
     out["uL_min_over_sqrt_gd"] = r["uL_min"] / mat.sqrt_gd
     out["u_L"] = r["uL_min"]
-    if args.json:
-        print(json.dumps(out))
-    else:
-        for k, v in out.items():
-            print(f"{k:22s} {v}")
-    return 0
+    return _emit(out, args.json)
 
 
 def _cmd_run(args) -> int:
