@@ -1,10 +1,10 @@
 """Response of an overconsolidated glass sample to a cycled normal load at fixed lower-plate speed.
 
-Simulates glass beads (table 2, nu1 = 0.58) from rest with u_L brought to a fixed speed,
-then the load N stepped 160 -> 500 -> 1000 -> 500 -> 160 Pa (each step a short ramp, then
-held to steady state). Shows the layer response M_s(t), Δ(t), S(t) and H(t): more load
+Simulates glass beads (table 2, nu1 = 0.58) from rest with u_L brought in slow steps to a
+fixed speed, then the load N stepped 160 -> 500 -> 1000 -> 500 -> 160 Pa (each step a 10 s
+ramp, then held to steady state). Shows the layer response M_s(t), Δ(t), S(t) and H(t): more load
 compacts the sample, lets the shear layer grow into stronger material or redeposit.
-Runs in under a minute. Writes outputs/load_history.nc and outputs/load_history.png.
+Runs in about a minute. Writes outputs/load_history.nc and outputs/load_history.png.
 """
 
 import argparse
@@ -24,7 +24,8 @@ from transient.staircase import run_staircase
 U_L = 1.0                                  # m/s, held
 LOADS = [160.0, 500.0, 1000.0, 500.0, 160.0]  # Pa
 POINTS = 24
-RAMP = 2.0                                 # s per load change
+RAMP = 10.0                                # s per change: slow, so each level is near quasi-static
+SPIN_UP = [0.05, 0.25]                     # m/s: levels at LOADS[0] before U_L is reached
 
 
 def main():
@@ -35,7 +36,9 @@ def main():
     mat = material("glass")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    res = run_staircase(mat, uL_levels=[a.uL] * len(LOADS), N_levels=LOADS, points=POINTS, ramp=RAMP,
+    uL = SPIN_UP + [a.uL] * len(LOADS)
+    loads = [LOADS[0]] * len(SPIN_UP) + LOADS
+    res = run_staircase(mat, uL_levels=uL, N_levels=loads, points=POINTS, ramp=RAMP,
                         progress=lambda l: print(f"N = {l.N:6.0f} Pa: M_s/M_T = {l.M_s / mat.M_T:.4f}, "
                                                  f"S/N = {l.S / l.N:.4f}, H/d = {l.H / mat.d:.4f}, settled = {l.settled}"))
     s = {k: np.asarray(v) for k, v in res.series.items()}
