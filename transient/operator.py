@@ -205,6 +205,23 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out):
 
 
 @jit
+def _illinois(a, fa, b, fb, c, fc, side, root_above_c):
+    """One bracket update of the Illinois (modified regula falsi) method: keep [a, b] around
+    the root, and halve the stale end's value when the same end moves twice in a row."""
+    if root_above_c:
+        a, fa = c, fc
+        if side == 1:
+            fb *= 0.5
+        side = 1
+    else:
+        b, fb = c, fc
+        if side == -1:
+            fa *= 0.5
+        side = -1
+    return a, fa, b, fb, side
+
+
+@jit
 def _r1_at(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r):
     # oriented so that it decreases with u_w at either wall
     _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
@@ -245,16 +262,7 @@ def _solve_u(lw, top, U, sig, f1v, f2v, y1, y2, P, r, uscale):
         fc = _r1_at(c, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
         if fc == 0.0 or (b - a) < 1e-15 * uscale:
             break
-        if fc > 0.0:
-            a, fa = c, fc
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        else:
-            b, fb = c, fc
-            if side == -1:
-                fa *= 0.5
-            side = -1
+        a, fa, b, fb, side = _illinois(a, fa, b, fb, c, fc, side, fc > 0.0)
         if abs(fc) <= 1e-13 * r[9]:
             break
     return c
@@ -297,16 +305,7 @@ def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale):
         fc = o * r[1]
         if fc == 0.0 or (b - a) < 1e-14:
             break
-        if fc < 0.0:
-            a, fa = c, fc
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        else:
-            b, fb = c, fc
-            if side == -1:
-                fa *= 0.5
-            side = -1
+        a, fa, b, fb, side = _illinois(a, fa, b, fb, c, fc, side, fc < 0.0)
         if abs(fc) <= 1e-12 * r[10]:
             break
     _wall_residual(uc, c, top, U, sig, f1v, f2v, y1, y2, P, res)
