@@ -8,18 +8,20 @@ Measures, after a warm-up that loads the numba caches:
 
 * one steady point of complete shearing of the glass beads on ``--points`` cells (default 41),
   median and minimum over ``--repeat`` runs, in load mode (N = 1000 Pa) and volume mode
-  (ν̄ = 0.522), each (i) from the built-in guess, (ii) continued from a neighbouring
-  solution at 1 % lower u_L (what a sweep along a curve costs), (iii) restarted from its own
-  solution (the floor: one Jacobian and solve);
-* the cost of one operator evaluation and of the two Jacobians (block-tridiagonal: 6
-  evaluations; dense, volume mode: 2K evaluations);
-* a prototype of a faster constant-volume solve (:func:`bordered_volume_solve`: the
-  load-mode banded Jacobian bordered by ln N and the height constraint), checked against
-  steady.solve_complete;
+  (ν̄ = 0.522, the bordered banded Newton with N as an unknown), each (i) from the built-in
+  guess, (ii) continued from a neighbouring solution at 1 % lower u_L (what a sweep along a
+  curve costs), (iii) restarted from its own solution (the floor: one Jacobian and solve);
+* a check of the volume-mode point: a load-mode solve at its N gives back its height and S;
+* the cost of one operator evaluation, of the block-tridiagonal Jacobian (6 evaluations),
+  of one bordered volume-mode Newton step (Jacobian, one more evaluation for ∂F/∂ln N,
+  banded solve with two right-hand sides, height solve), and of the dense Jacobian
+  (2K evaluations) that the volume mode used before and the transient BDF still uses in
+  volume mode;
 * with ``--figures`` the wall time of the figure set (runs paper_figures.main into a
   temporary directory).
 
-Prints a table. Run time: ~10 s, plus ~35 s with --figures. Usage::
+Prints a table. Run time: ~5 s (~20 s more after a source change recompiles numba), plus
+~3 s with --figures. Usage::
 
     python3 protocols/bench_steady.py [--points K] [--repeat R] [--figures]
 """
@@ -27,20 +29,20 @@ Prints a table. Run time: ~10 s, plus ~35 s with --figures. Usage::
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from transient import operator as op  # noqa: E402
 from transient import params, steady  # noqa: E402
 from transient.jacobian import block_jacobian, dense_jacobian  # noqa: E402
+from transient.model import param_vector  # noqa: E402
+from transient.operator import N_LAST  # noqa: E402
 
 # ---------------------------------------------------------------------------------- parameters
 POINTS = 41
@@ -50,60 +52,6 @@ N_LOAD = 1000.0  # Pa, load mode
 NU_MEAN = 0.522  # volume mode
 BUDGET_POINT_MS = 10.0
 BUDGET_FIGURES_S = 60.0
-
-
-def bordered_volume_solve(mat, u_L, nu_mean, K, guess=None, tol=1e-11, maxit=60):
-    """PROTOTYPE (not used by the package): constant-volume steady state by Newton on
-    (u, ln T, ln N) with the load-mode block-tridiagonal Jacobian bordered by one column
-    ∂F/∂ln N and one row ∂H/∂(ln T, ln N) (H = Σ Δm/(ρ_p ν_j), ν_j from the normal-stress
-    balance), solved by two banded solves. Same discrete equations as
-    steady.solve_complete(nu_mean=...); returns (S, N, iterations)."""
-    from scipy.linalg import solve_banded
-
-    from transient.closures import dNf, df1, f1
-    from transient.jacobian import block_to_banded
-
-    H_t = mat.M_T / (mat.rho_p * nu_mean)
-    if guess is None:
-        al = steady.analytic_limit(mat, u_L, H=H_t)
-        N = max(al["N"], 1.0)
-        u, w = steady._guess(mat, steady.STEADY_PHYSICS, K, mat.M_T, N, u_L, H_t)
-    else:
-        N, u, w = guess.N, guess.u * (u_L / guess.u_L), guess.w.copy()
-    prob = steady._Problem(mat, steady.STEADY_PHYSICS, K, mat.M_T, N, u_L, "plate", False, None)
-    P, D, dm, rho = prob.P, prob.D, prob.dm, mat.rho_p
-    s = np.log(N)
-    for it in range(1, maxit + 1):
-        N = float(np.exp(s))
-        J, F = block_jacobian(u, w, dm, N, 0.0, u_L, 0.0, P, D, prob.uscale)
-        nu, T, H = D[op.R_NU, :K].copy(), D[op.R_T, :K].copy(), D[op.R_SCAL, op.S_H]
-        dsig = rho * df1(nu, mat.eta, mat.nu0) * T + dNf(nu, mat.Fr, mat.n, mat.nu0, mat.nu_min, mat.m_onset)
-        dHdnu = -dm / (rho * nu * nu)
-        c = np.zeros(2 * K)
-        c[1::2] = dHdnu * (-rho * f1(nu, mat.eta, mat.nu0) * T / dsig)
-        dHs = float(np.sum(dHdnu * N / dsig))
-        h = 1e-7
-        dup, dwp = np.empty(K), np.empty(K)
-        op.evaluate(u, w, dm, N * np.exp(h), 0.0, u_L, 0.0, P, dup, dwp, D)
-        b = np.empty(2 * K)
-        b[0::2] = (dup - F[0]) / h
-        b[1::2] = (dwp - F[1]) / h
-        rhs = np.empty(2 * K)
-        rhs[0::2], rhs[1::2] = F[0], F[1]
-        ab = -block_to_banded(J)
-        y1 = solve_banded((3, 3), ab, rhs, check_finite=False)
-        y2 = solve_banded((3, 3), ab, -b, check_finite=False)
-        ds = (-(H - H_t) - c @ y1) / (dHs - c @ y2)
-        dx = y1 - ds * y2
-        du, dw = dx[0::2], dx[1::2]
-        big = max(np.max(np.abs(dw)), abs(ds))
-        lam = min(1.0, 3.0 / max(big, 1e-300))
-        u, w, s = u + lam * du, w + lam * dw, s + lam * ds
-        if lam == 1.0 and max(np.max(np.abs(du)) / prob.uscale, big) < tol:
-            break
-    N = float(np.exp(s))
-    op.evaluate(u, w, dm, N, 0.0, u_L, 0.0, P, np.empty(K), np.empty(K), D)
-    return -D[op.R_TAU, 0], N, it
 
 
 def timeit(fn, repeat):
@@ -143,26 +91,25 @@ def main(argv=None):
             med, mn = timeit(fn, R)
             rows.append((m, name, its, 1e3 * med, 1e3 * mn))
 
-    # prototype: bordered banded Newton for constant volume (a possible fix for steady.py)
-    rv0 = ref["volume"]
-    S_b, N_b, its_b = bordered_volume_solve(mat, U_L, NU_MEAN, K)
-    agree = max(abs(S_b / rv0.S - 1), abs(N_b / rv0.N - 1))
-    proto = []
-    for name, g in (("built-in guess", None), ("continued, u_L -1 %", near["volume"])):
-        its = bordered_volume_solve(mat, U_L, NU_MEAN, K, guess=g)[2]
-        med, mn = timeit(lambda g=g: bordered_volume_solve(mat, U_L, NU_MEAN, K, guess=g), R)
-        proto.append(("volume*", name, its, 1e3 * med, 1e3 * mn))
+    # independent check of the volume-mode point: load mode at its N must give back its
+    # height (imposed) and its S
+    rv = ref["volume"]
+    chk = steady.solve_complete(mat, U_L, N=rv.N, points=K)
+    agree_H, agree_S = abs(chk.H / rv.H - 1), abs(chk.S / rv.S - 1)
 
-    # operator and Jacobian costs
+    # operator, Jacobian and Newton-step costs
     r = ref["load"]
     prob = steady._Problem(mat, steady.STEADY_PHYSICS, K, mat.M_T, N_LOAD, U_L, "plate", False, None)
-    probv = steady._Problem(mat, steady.STEADY_PHYSICS, K, mat.M_T, ref["volume"].N, U_L, "plate", True,
-                            ref["volume"].H)
-    rv = ref["volume"]
+    probv = steady._Problem(mat, steady.STEADY_PHYSICS, K, mat.M_T, rv.N, U_L, "plate", True, rv.H)
+    sv = math.log(rv.N)
+    Pv = param_vector(mat, volume=True, H_target=rv.H)  # the operator's own volume mode
+    Pv[N_LAST] = rv.N
     ev = timeit(lambda: prob.F(r.u, r.w), 200)[0]
-    evv = timeit(lambda: probv.F(rv.u, rv.w), 200)[0]
     bj = timeit(lambda: block_jacobian(r.u, r.w, prob.dm, N_LOAD, 0.0, U_L, 0.0, prob.P, prob.D, prob.uscale), 50)[0]
-    dj = timeit(lambda: dense_jacobian(rv.u, rv.w, probv.dm, rv.N, 0.0, U_L, 0.0, probv.P, probv.D,
+    st_load = timeit(lambda: prob.step(r.u, r.w, 0.0), 50)[0]
+    st_vol = timeit(lambda: probv.step(rv.u, rv.w, 0.0, sv), 50)[0]
+    hs = timeit(lambda: probv.project(rv.w, sv), 200)[0]
+    dj = timeit(lambda: dense_jacobian(rv.u, rv.w, probv.dm, rv.N, 0.0, U_L, 0.0, Pv, probv.D,
                                        probv.uscale), 10)[0]
 
     print(f"steady point, glass, u_L = {U_L} m/s, {K} cells; median/min of {R} after warm-up ({warm:.1f} s)")
@@ -170,13 +117,12 @@ def main(argv=None):
     for m, name, its, med, mn in rows:
         flag = "ok" if med < BUDGET_POINT_MS else "OVER"
         print(f"{m:7s} {name:22s} {its:10d} {med:10.2f} {mn:8.2f}  {flag}")
-    for m, name, its, med, mn in proto:
-        flag = "ok" if med < BUDGET_POINT_MS else "OVER"
-        print(f"{m:7s} {name:22s} {its:10d} {med:10.2f} {mn:8.2f}  {flag}")
-    print(f"  * prototype bordered banded Newton (bench_steady.bordered_volume_solve), same equations: "
-          f"S, N agree with steady.solve_complete to {agree:.1e}")
-    print(f"operator evaluation: load {1e3 * ev:.3f} ms, volume {1e3 * evv:.3f} ms (inner Newton on N)")
-    print(f"Jacobian: block-tridiagonal (load) {1e3 * bj:.2f} ms; dense (volume, {2 * K} evaluations) {1e3 * dj:.1f} ms")
+    print(f"volume-mode check: load mode at its N = {rv.N:.6g} Pa gives H to {agree_H:.1e} and S to "
+          f"{agree_S:.1e} (relative)")
+    print(f"operator evaluation (load mode) {1e3 * ev:.3f} ms; block-tridiagonal Jacobian {1e3 * bj:.2f} ms")
+    print(f"Newton step: load {1e3 * st_load:.2f} ms, volume (bordered) {1e3 * st_vol:.2f} ms "
+          f"(height solve for ln N {1e3 * hs:.3f} ms)")
+    print(f"dense Jacobian (former volume mode, {2 * K} evaluations): {1e3 * dj:.1f} ms")
 
     if a.figures:
         sys.path.insert(0, str(ROOT / "protocols"))

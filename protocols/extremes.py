@@ -1,31 +1,41 @@
-r"""Extreme parameters: does every start-up settle, or stop with a diagnostic?
+r"""Extreme parameters: does every run settle on the steady solution, or stop with a diagnostic?
 
 What it simulates
 -----------------
 Start-ups in load mode (MODEL.md §3, §8) from the default (glass, N = 1000 Pa, u_L ramped
 from rest to 1.2 m/s in 0.2 s, T = 1e-8 m²/s² at rest, 32 cells) with one thing pushed to
-an extreme per case: the frictional exponent n = 40 / 80; loads 1e2 … 1e5 Pa; plate
-speeds 1e-3 … 20 m/s; e_p = 0.5 … 0.99 with e_w = 1; specularity φ' = 0 and 1; gravity
-off; a thin (~3 d, M = M_T/2) and a thick (~100 d, M = 100/6 M_T) sample; a jump of u_L
-from 0 to 5 m/s at t = 0 (table [[0, 0], [0, 5]]); jumps of N ×10 and ÷10 at t = 2 s
-after the default start-up; the start from rest with T at its floor (T_floor); and the
-Fr/100 preset (glass-fr100).
+an extreme per case: the frictional exponent n = 40 (the default) and 80; loads 1e2 … 1e5 Pa
+(ν within 1e-3 of ν0 = 0.65 at 1e5 Pa); plate speeds 1e-3 … 20 m/s; e_p = 0.5 … 0.99 with
+e_w = 1; specularity φ' = 0 and 1; gravity off; a thin (~3 d, M = M_T/2) and a thick
+(~100 d, M = 100/6 M_T) sample; a jump of u_L from 0 to 5 m/s at t = 0; jumps of N ×10 and
+÷10 at t = 2 s after the default start-up; the start from rest with T at its floor
+(T_floor); and the Fr/100 preset (glass-fr100).
 
-Each case runs BDFSolver (rtol = 1e-6) to its end time under a wall-time cap, and is
-compared with the steady solver (``steady.solve_layer``, same mass, load, plate speed and
-regularisation, same grid) where that one converges. Outcomes: ``settled`` (S and H within
-1e-5 of the steady solution and S changing by < 1e-6 over the last stored interval),
-``settled (no steady)`` (steady solver failed, also when started from the settled
-transient state, and the run settled), ``not settled`` (still moving
-at the end time, or off the steady solution), ``failed`` (SolverFailure or another
-exception: the message is recorded), ``capped`` (wall-time cap).
+And with a locked layer (transient.locked: overconsolidated glass, ν1 = 0.58, 24 cells in
+the shear layer): a u_L jump 0 → 5 m/s at t = 0; n = 80 at 1000 Pa; N ×10 (160 → 1600 Pa)
+and ÷10 (1000 → 100 Pa) after the layer has formed; a loose packing (ν = 0.50) under 1e4 Pa.
 
-Output: a table on stdout and ``outputs/extremes.csv`` (case, outcome, steps, nlu, njev,
-failed_evaluations, run time, S, S_steady, relative difference, H, message).
+Each case is a scene (transient.scene) run by ``transient.run.run_scene`` to steady state,
+BDF at rtol = 1e-6, with a wall-time cap; each writes its netCDF file into
+``outputs/extremes/`` (status attribute ``steady``, ``finished``, ``interrupted`` or
+``failed: <diagnostic>``; never NaN). The settled state is compared with the steady solver
+on the same grid and with the same regularisation: for complete shearing
+``steady.solve_layer(M, N, u_L)``; with a locked layer the steady layer of the settled
+mass M_s over the interface (``bottom = "interface"``), and the settled layer's stress must
+not exceed the yield strength below it.
 
-Run time: ~2–4 min (2 cores); ``--quick`` runs a subset in under a minute.
+Outcomes: ``settled`` (status steady, no NaN, S and H within 1e-5 of the steady solution,
+momentum and PT-energy budgets closed to 1e-5 of their largest term), ``not settled``
+(steady detected but off the steady solution or budgets open), ``failed`` (the solver stopped
+with a diagnostic: the message names the quantity and time), ``capped`` (wall-time cap).
 
-Usage: ``python protocols/extremes.py [--quick] [--cap S] [--cells K] [--out DIR]``
+The table (stdout and ``outputs/extremes.csv``): case, outcome, cells, steps, rejected
+steps, Newton failures, Jacobians, LU factorisations, failed evaluations, restarts, run
+time, S and H with the steady solver's values, the budget residuals, and the message.
+
+Run time: ~2 min on 2 cores (``--quick``: a subset in ~30 s).
+
+Usage: ``python protocols/extremes.py [--quick] [--cap S] [--cells K] [--out DIR] [--only TEXT]``
 """
 
 from __future__ import annotations
@@ -33,135 +43,239 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import re
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import bench_transient as bt  # noqa: E402
-
-from transient import steady  # noqa: E402
-from transient.history import History  # noqa: E402
-from transient.model import Physics  # noqa: E402
-from transient.params import material  # noqa: E402
-from transient.pde import GranularShearPDE  # noqa: E402
+from transient import steady
+from transient.run import run_scene
+from transient.scene import load_scene
 
 # ---------------------------------------------------------------------------------
 CELLS = 32
+LOCKED_CELLS = 24
 RTOL = 1e-6
 CAP = 90.0  # wall-time cap per case, s
-T0 = 1e-8  # initial T, m²/s²
 RAMP = [[0.0, 0.0], [0.2, 1.2]]
 SETTLE_TOL = 1e-5  # |S − S_steady|/S_steady and |H − H_steady|/H_steady
-STILL_TOL = 1e-6  # relative change of S over the last stored interval
+# budget residuals at the settled state, relative to their largest term: 1e-5, because in a
+# cold block-sliding flow (φ' = 0) the PT-energy terms are ~1e-7 W/m² and the stepper's own
+# tolerance on ln T (atol 1e-6) leaves dE/dt at ~3e-6 of them; momentum closes to < 2e-7
+BUDGET_TOL = 1e-5
+OUT = Path(__file__).resolve().parents[1] / "outputs"
 
 
 @dataclass
 class Case:
+    """One extreme case: overrides of the default scene (SI units)."""
+
     name: str
     preset: str = "glass"
     mat: dict = field(default_factory=dict)
     phys: dict = field(default_factory=dict)
-    M_factor: float = 1.0
-    N: object = 1000.0  # number or [[t, N], ...]
-    u: object = field(default_factory=lambda: RAMP)
-    T0: float = T0
-    t_end: float = 5.0
+    M_factor: float = 1.0  # sample mass in units of the preset's M_T
+    N: object = 1000.0  # Pa, a number or [[t, N], ...]
+    u: object = field(default_factory=lambda: RAMP)  # m/s, a number or [[t, u_L], ...]
+    T0: float = 1e-8  # T at rest, m²/s²; -1: the physics' T_floor
+    t_max: float = 20.0  # s, end time if not settled before
+    window: float = 0.5  # s, steady_window: must exceed the slowest relaxation time
     K: int | None = None
+    prep: str = "none"  # "none" or a preparation of a locked sample
+    nu1: float | None = None
     quick: bool = False
+    expect: str = "settled"
 
-    def final_u(self):
-        return self.u if isinstance(self.u, (int, float)) else self.u[-1][1]
+    @property
+    def slug(self) -> str:
+        return re.sub(r"[^a-z0-9]+", "_", self.name.lower()).strip("_")
 
-    def final_N(self):
-        return self.N if isinstance(self.N, (int, float)) else self.N[-1][1]
+    def final(self, v) -> float:
+        return float(v if isinstance(v, (int, float)) else v[-1][1])
 
 
 CASES = [
-    Case("default", quick=True),
+    Case("default (n = 40)", quick=True),
     Case("friction exponent n = 80", mat={"n": 80.0}),
     Case("N = 1e2 Pa", N=100.0, quick=True),
     Case("N = 1e4 Pa", N=1e4),
     Case("N = 1e5 Pa", N=1e5, quick=True),
     Case("N = 1e5 Pa, glass-fr100", preset="glass-fr100", N=1e5),
-    Case("u_L = 1e-3 m/s", u=[[0.0, 0.0], [0.2, 1e-3]], t_end=50.0, quick=True),
-    Case("u_L = 20 m/s", u=[[0.0, 0.0], [0.2, 20.0]], t_end=20.0, quick=True),
+    Case("u_L = 1e-3 m/s", u=[[0.0, 0.0], [0.2, 1e-3]], t_max=300.0, window=20.0, quick=True),
+    Case("u_L = 20 m/s", u=[[0.0, 0.0], [0.2, 20.0]], t_max=40.0, quick=True),
     Case("e_p = 0.5, e_w = 1", mat={"e_p": 0.5, "e_w": 1.0}),
     Case("e_p = 0.99, e_w = 1", mat={"e_p": 0.99, "e_w": 1.0}, quick=True),
-    Case("phi' = 0 (smooth walls)", mat={"phi_prime": 0.0}),
+    Case("phi' = 0 (smooth walls)", mat={"phi_prime": 0.0}, t_max=60.0),
     Case("phi' = 1", mat={"phi_prime": 1.0}),
     Case("gravity off", phys={"gravity": False}),
     Case("thin sample (~3 d, M_T/2)", M_factor=0.5),
-    Case("thick sample (~100 d, 100/6 M_T)", M_factor=100.0 / 6.0, t_end=400.0, K=64),
+    Case("thick sample (~100 d, 100/6 M_T)", M_factor=100.0 / 6.0, t_max=600.0, K=64, window=20.0),
     Case("u_L jump 0 -> 5 m/s at t = 0", u=[[0.0, 0.0], [0.0, 5.0]], quick=True),
-    Case("N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]], t_end=7.0, quick=True),
-    Case("N jump /10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 100.0]], t_end=7.0),
-    Case("T0 at the floor (T_floor)", T0=-1.0, quick=True),  # -1: use Physics().T_floor
+    Case("N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]], quick=True),
+    Case("N jump /10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 100.0]]),
+    Case("T0 at the floor (T_floor)", T0=-1.0, quick=True),
     Case("glass-fr100", preset="glass-fr100"),
+    # with a locked layer (overconsolidated unless stated)
+    Case("locked: u_L jump 0 -> 5 m/s", prep="overconsolidated", N=160.0, u=[[0.0, 0.0], [0.0, 5.0]],
+         quick=True),
+    Case("locked: n = 80, 1000 Pa", prep="overconsolidated", mat={"n": 80.0}, u=[[0.0, 0.0], [2.0, 1.0]]),
+    Case("locked: N x10 (160 -> 1600 Pa)", prep="overconsolidated",
+         N=[[0.0, 160.0], [4.0, 160.0], [4.0, 1600.0]], u=[[0.0, 0.0], [2.0, 1.0]], quick=True),
+    Case("locked: N /10 (1000 -> 100 Pa)", prep="overconsolidated",
+         N=[[0.0, 1000.0], [4.0, 1000.0], [4.0, 100.0]], u=[[0.0, 0.0], [2.0, 1.0]]),
+    Case("locked: loose (nu = 0.50) under 1e4 Pa", prep="loose", nu1=0.50, N=1e4,
+         u=[[0.0, 0.0], [2.0, 1.0]]),
 ]
 
 
-def run_case(c: Case, K: int, cap: float) -> dict:
-    mat = material(c.preset, **c.mat)
-    phys = Physics().replace(**c.phys) if c.phys else Physics()
-    M = mat.M_T * c.M_factor
-    uL = History.from_table(c.u, "u_L", "m/s")
-    N = History.from_table(c.N, "N", "Pa")
-    eq = GranularShearPDE(mat, phys, M=M, u_L=uL, N=N)
-    T0v = phys.T_floor if c.T0 < 0 else c.T0
-    state = eq.state(eq.grid(K), np.zeros(K), np.full(K, T0v))
-    times = sorted({c.t_end * f for f in (0.5, 0.8, 0.9, 1.0)})
+def _toml(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v))
+    if isinstance(v, str):
+        return f'"{v}"'
+    return "[" + ", ".join(_toml(x) for x in v) + "]"
+
+
+def case_scene(c: Case, K: int):
+    """The scene of a case (TOML text through transient.scene, so it is validated as a user's)."""
+    from transient.params import material
+
+    mat = dict(c.mat)
+    if c.M_factor != 1.0:
+        mat["M_T"] = material(c.preset).M_T * c.M_factor
+    lines = ["[material]", f'preset = "{c.preset}"'] + [f"{k} = {_toml(v)}" for k, v in mat.items()]
+    lines += ["[cell]", 'mode = "load"', f"N = {_toml(c.N if isinstance(c.N, (int, float)) else c.N[0][1])}"]
+    lines += ["[initial]", 'state = "rest"', f'preparation = "{c.prep}"']
+    if c.T0 > 0:
+        lines.append(f"T = {_toml(c.T0)}")
+    if c.nu1 is not None:
+        lines.append(f"nu1 = {_toml(c.nu1)}")
+    lines += ["[history]", f"u_L = {_toml(c.u)}", f"N = {_toml(c.N)}"]
+    lines += ["[physics]"] + [f"{k} = {_toml(v)}" for k, v in c.phys.items()]
+    lines += ["[run]", 'until = "steady"', f"t_max = {_toml(c.t_max)}", f"points = {K}", f"rtol = {_toml(RTOL)}",
+              f"steady_window = {_toml(c.window)}"]
+    lines += ["[output]", "interval = 0.05"]
+    sc = load_scene(text="\n".join(lines) + "\n")
+    if c.T0 < 0:
+        sc = load_scene(text=sc.text, sets=[f"initial.T={sc.physics.T_floor!r}"])
+    return sc
+
+
+def budget_residuals(last) -> tuple[float, float]:
+    """Momentum and PT-energy budget residuals of a record, relative to their largest term."""
+    F = max(abs(float(last.F_lower)), abs(float(last.F_upper)), 1e-300)
+    res_P = max(abs(float(last.dPdt)), abs(float(last.F_lower + last.F_upper))) / F
+    terms = ("Q_heat", "Q_diss", "q_lower", "q_upper", "Q_comp")
+    E = max(max(abs(float(last[k])) for k in terms), 1e-300)
+    src = float(last.Q_heat - last.Q_diss + last.Q_comp + last.q_lower + last.q_upper)
+    res_E = max(abs(float(last.dEdt)), abs(src)) / E
+    return res_P, res_E
+
+
+def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = OUT) -> dict:
+    """Run one case to steady state (or failure / cap) and compare it with the steady solver.
+
+    Returns a row of the table; the run's netCDF file is ``out/extremes/<slug>.nc``."""
+    K = K or c.K or (LOCKED_CELLS if c.prep != "none" else CELLS)
+    sc = case_scene(c, K)
+    path = Path(out) / "extremes" / f"{c.slug}.nc"
     w0 = time.perf_counter()
-    r = bt.run_bdf(eq, state, c.t_end, times, rtol=RTOL, cap=cap)
+    res = _run_capped(sc, path, cap)
     wall = time.perf_counter() - w0
-    info = r.extra.get("solver_info", {})
-    out = {"case": c.name, "outcome": "", "K": K, "t_end": c.t_end, "steps": r.steps, "nlu": r.nlu, "njev": r.njev,
-           "failed_evaluations": r.extra.get("failed_evaluations", 0), "restarts": info.get("restarts", ""),
-           "run_time_s": wall, "t_reached": r.t_reached, "S": math.nan, "H": math.nan, "S_steady": math.nan,
-           "H_steady": math.nan, "rel_S": math.nan, "rel_H": math.nan, "still": math.nan, "message": r.message}
-    # steady reference on the same grid, with the same regularisation
+    ds = res.dataset
+    stats = {}
+    if ds is not None:
+        import json
+
+        stats = json.loads(ds.attrs.get("solver_stats", "{}"))
+    row = {"case": c.name, "outcome": "", "K": K, "status": res.status.split(":")[0],
+           "t_reached": float(ds.time[-1]) if ds is not None else math.nan,
+           "steps": stats.get("steps", 0), "rejected_steps": stats.get("rejected_steps", -1),
+           "newton_failures": stats.get("newton_failures", -1), "njev": stats.get("njev", 0),
+           "nlu": stats.get("nlu", 0), "failed_evaluations": stats.get("failed_evaluations", 0),
+           "restarts": stats.get("restarts", 0), "run_time_s": wall,
+           "S": math.nan, "S_steady": math.nan, "rel_S": math.nan, "H": math.nan, "H_steady": math.nan,
+           "rel_H": math.nan, "budget_P": math.nan, "budget_E": math.nan, "M_s_over_M_T": math.nan,
+           "finite": bool(ds is not None and all(np.all(np.isfinite(v.values)) for v in ds.data_vars.values())),
+           "file": str(path), "message": res.summary.get("message", "")}
+    if res.status.startswith("failed"):
+        row["outcome"] = "failed"
+        return row
+    if res.status != "steady":
+        row["outcome"] = "capped" if res.status == "interrupted" else "not settled"
+        return row
+    last = ds.isel(time=-1)
+    row["S"], row["H"] = float(last.S), float(last.H)
+    row["budget_P"], row["budget_E"] = budget_residuals(last)
+    mat, ph = sc.material, sc.physics
+    uL, N = c.final(c.u), c.final(c.N)
+    msg = ""
     try:
-        s = steady.solve_layer(mat, float(c.final_u()), M=M, N=float(c.final_N()), points=K, physics=phys)
-        out["S_steady"], out["H_steady"] = s.S, s.H
-        steady_msg = ""
-    except Exception as e:  # noqa: BLE001
-        s = None
-        steady_msg = f"steady: {type(e).__name__}: {e}"
-    if s is None and r.status == "ok" and r.final is not None:
-        # second try: Newton from the settled transient state (duck-typed SteadyResult guess)
-        g = SimpleNamespace(points=K, u=r.final[0].copy(), u_L=float(c.final_u()), w=r.final[1].copy())
-        try:
-            s = steady.solve_layer(mat, float(c.final_u()), M=M, N=float(c.final_N()), points=K, physics=phys,
-                                   guess=g)
-            out["S_steady"], out["H_steady"] = s.S, s.H
-            steady_msg = "steady: converged only from the settled transient state as the guess"
-        except Exception as e:  # noqa: BLE001
-            steady_msg += f"; from the transient state: {type(e).__name__}: {e}"
-    o_end = r.obs.get(c.t_end)
-    o_prev = r.obs.get(times[-2])
-    if r.status == "ok" and o_end:
-        out["S"], out["H"] = o_end["S"], o_end["H"]
-        out["still"] = abs(o_end["S"] - o_prev["S"]) / max(abs(o_end["S"]), 1e-30) if o_prev else math.nan
-        still = out["still"] < STILL_TOL
-        if s is not None:
-            out["rel_S"] = abs(o_end["S"] - s.S) / abs(s.S)
-            out["rel_H"] = abs(o_end["H"] - s.H) / s.H
-            ok = out["rel_S"] < SETTLE_TOL and out["rel_H"] < SETTLE_TOL
-            out["outcome"] = "settled" if ok and still else "not settled"
-            if steady_msg:
-                out["message"] = (out["message"] + " " + steady_msg).strip()
+        if c.prep == "none":
+            s = steady.solve_layer(mat, uL, M=mat.M_T, N=N, points=K, physics=ph)
+            if not s.converged:
+                raise steady.NoSolution("not converged")
+            H_ref = s.H
         else:
-            out["outcome"] = "settled (no steady)" if still else "not settled"
-            out["message"] = (out["message"] + " " + steady_msg).strip()
-    else:
-        out["outcome"] = r.status  # failed / capped
-        if steady_msg:
-            out["message"] = (out["message"] + " | " + steady_msg).strip()
-    return out
+            M_lay = float(last.M_layer)
+            row["M_s_over_M_T"] = float(last.M_s) / mat.M_T
+            s = steady.solve_layer(mat, uL, M=M_lay, N=N, points=K, physics=ph, bottom="interface")
+            # the locked height below the layer is the transient's own; the layer's is compared
+            H_ref = float(last.H) - float(last.Delta) + s.H if float(last.M_s) > 0 else float(last.H)
+        row["S_steady"], row["H_steady"] = s.S, H_ref
+    except Exception as e:  # noqa: BLE001
+        # second try: Newton from the settled transient state as the guess
+        from types import SimpleNamespace
+
+        g = SimpleNamespace(points=K, u=last.u.values.copy(), u_L=uL, w=np.log(last.T.values))
+        try:
+            M = mat.M_T if c.prep == "none" else float(last.M_layer)
+            bottom = "plate" if c.prep == "none" else "interface"
+            s = steady.solve_layer(mat, uL, M=M, N=N, points=K, physics=ph, bottom=bottom, guess=g)
+            H_ref = s.H if c.prep == "none" else float(last.H) - float(last.Delta) + s.H
+            row["S_steady"], row["H_steady"] = s.S, H_ref
+            msg = "steady solver converged only from the settled transient state as the guess"
+        except Exception as e2:  # noqa: BLE001
+            msg = f"steady: {type(e).__name__}: {e}; from the transient state: {type(e2).__name__}: {e2}"
+    row["rel_S"] = abs(row["S"] - row["S_steady"]) / abs(row["S_steady"])
+    row["rel_H"] = abs(row["H"] - row["H_steady"]) / row["H_steady"]
+    ok = (row["rel_S"] < SETTLE_TOL and row["rel_H"] < SETTLE_TOL and row["finite"]
+          and row["budget_P"] < BUDGET_TOL and row["budget_E"] < BUDGET_TOL)
+    if c.prep != "none" and float(last.M_s) > 0:
+        # the layer cannot carry more than the strength of the locked material below it
+        lock = sc.material
+        sig_b = N + lock.g * float(last.M_layer)
+        ok = ok and float(last.S) <= sig_b * max(lock.tan_phi_y, lock.sin_phi) * (1 + 1e-3)
+    row["outcome"] = "settled" if ok else "not settled"
+    row["message"] = (row["message"] + " " + msg).strip()
+    return row
+
+
+def _run_capped(sc, path, cap):
+    """run_scene with a wall-time cap: a SIGALRM raises KeyboardInterrupt, which run_scene
+    turns into an 'interrupted' file with everything computed so far."""
+    import signal
+
+    def on_alarm(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, cap)
+    try:
+        return run_scene(sc, path, progress=False, figure=False)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+COLUMNS = ("case", "outcome", "K", "steps", "rejected_steps", "newton_failures", "njev", "nlu",
+           "failed_evaluations", "run_time_s", "t_reached", "S", "S_steady", "rel_S", "H", "H_steady", "rel_H",
+           "budget_P", "budget_E", "M_s_over_M_T", "status", "restarts", "finite", "file", "message")
 
 
 def main(argv=None):
@@ -169,31 +283,41 @@ def main(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--quick", action="store_true", help="a subset of the cases")
     ap.add_argument("--cap", type=float, default=CAP, help=f"wall-time cap per case, s (default {CAP:g})")
-    ap.add_argument("--cells", type=int, default=CELLS, help=f"cells (default {CELLS})")
-    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "outputs")
+    ap.add_argument("--cells", type=int, default=None, help=f"cells (default {CELLS}, {LOCKED_CELLS} locked)")
+    ap.add_argument("--only", default=None, help="run only the cases whose name contains this text")
+    ap.add_argument("--out", type=Path, default=OUT)
     a = ap.parse_args(argv)
+    if a.cap <= 0:
+        ap.error(f"--cap = {a.cap} s is outside the allowed range > 0")
     a.out.mkdir(parents=True, exist_ok=True)
-    eq = bt.startup_pde()
-    bt.run_bdf(eq, bt.rest_state(eq, 16), 0.3, rtol=1e-4)  # warm-up
+    # warm-up: numba compilation is reported apart, not charged to the first case
+    w0 = time.perf_counter()
+    run_case(CASES[0], K=8, cap=a.cap, out=Path("/tmp") / "transient-extremes-warmup")
+    run_case(CASES[-5], K=8, cap=a.cap, out=Path("/tmp") / "transient-extremes-warmup")
+    print(f"# warm-up (compile / cache load) {time.perf_counter() - w0:.1f} s", flush=True)
+    print(f"# extremes: BDF rtol {RTOL:g}, cap {a.cap:g} s per case", flush=True)
     rows = []
-    print(f"# extremes: BDF rtol {RTOL:g}, {a.cells} cells (unless stated), cap {a.cap:g} s per case", flush=True)
     for c in CASES:
-        if a.quick and not c.quick:
+        if (a.quick and not c.quick) or (a.only and a.only not in c.name):
             continue
-        o = run_case(c, c.K or a.cells, a.cap)
+        o = run_case(c, a.cells, a.cap, a.out)
         rows.append(o)
-        print(f"{o['case']:36s} {o['outcome']:20s} K={o['K']:3d} steps={o['steps']:6d} nlu={o['nlu']:5d} "
-              f"njev={o['njev']:4d} failed_ev={o['failed_evaluations']:4d} t={o['t_reached']:.4g}/{o['t_end']:g} s "
-              f"run {o['run_time_s']:.2f} s  S={o['S']:.8g} Pa (steady {o['S_steady']:.8g}, rel {o['rel_S']:.1e}) "
-              f"H={o['H']:.6g} m (rel {o['rel_H']:.1e}) still={o['still']:.1e}"
-              + (f"\n{'':38s}{o['message']}" if o["message"] else ""), flush=True)
+        print(f"{o['case']:40s} {o['outcome']:12s} K={o['K']:3d} steps={o['steps']:5d} "
+              f"rej={o['rejected_steps']:4d} newton_fail={o['newton_failures']:4d} njev={o['njev']:4d} "
+              f"nlu={o['nlu']:5d} t={o['t_reached']:.4g} s run {o['run_time_s']:.2f} s  "
+              f"S={o['S']:.8g} Pa (rel {o['rel_S']:.1e}) H rel {o['rel_H']:.1e} "
+              f"budgets {o['budget_P']:.1e}/{o['budget_E']:.1e}"
+              + (f"\n{'':42s}{o['message']}" if o["message"] else ""), flush=True)
     path = a.out / "extremes.csv"
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
+    tmp = path.with_name(path.name + ".part")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(COLUMNS))
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
-    print(f"wrote {path}")
+            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in COLUMNS})
+    tmp.replace(path)
+    n_ok = sum(r["outcome"] == "settled" for r in rows)
+    print(f"{n_ok}/{len(rows)} settled; wrote {path}")
     return rows
 
 

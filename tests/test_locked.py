@@ -4,8 +4,11 @@ Reference values are the steady solver's (transient.partial) on the same number 
 the paper's numbers (glass, N = 160 Pa, nu1 = 0.58) are 0.12, 0.75, 5.42 at u_L = 0.25 m/s.
 """
 
+import json
+
 import numpy as np
 import pytest
+from scipy.integrate import simpson, trapezoid
 
 from transient import partial
 from transient.params import material
@@ -110,14 +113,12 @@ def test_loose_sample_compacts_before_it_shears(tmp_path):
     assert float(Ms[-1]) > 0.05 * GLASS.M_T
 
 
-@pytest.mark.slow
-def test_up_and_down_staircase_matches_the_quasi_static_sequence():
-    """u_L raised 0.05 -> 2 m/s and lowered to 0.05 m/s at 160 Pa, each level run to steady
-    state: M_s at every level within 2 % of the steady solver's quasi-static sequence, the
-    mass held on the way down and the redeposition at the end emerge from the dynamics."""
-    up, down = [0.05, 0.25, 0.5, 1.0, 2.0], [1.0, 0.25, 0.1, 0.05]
-    res = run_staircase(GLASS, uL_levels=up + down, N_levels=[160.0] * 9, points=K, ramp=10.0)
-    qs = partial.history(GLASS, 160.0, up, down, points=K)
+def staircase_against_quasi_static(N, up, down):
+    """Run the u_L staircase (10 s ramps) at load N (Pa) and check every level against the
+    steady solver's quasi-static sequence: settled, no layer where it has none, M_s and S
+    within 2 %. Returns the staircase."""
+    res = run_staircase(GLASS, uL_levels=up + down, N_levels=[N] * (len(up) + len(down)), points=K, ramp=10.0)
+    qs = partial.history(GLASS, N, up, down, points=K)
     for lev, q in zip(res.levels, qs):
         assert lev.settled
         if q["M_s"] == 0:
@@ -125,6 +126,175 @@ def test_up_and_down_staircase_matches_the_quasi_static_sequence():
         else:
             assert rel(lev.M_s, q["M_s"]) < 0.02, (lev.u_L, lev.M_s / GLASS.M_T, q["M_s_over_M_T"])
             assert rel(lev.S, q["S"]) < 0.02
+    return res
+
+
+@pytest.mark.slow
+def test_staircase_at_1000_Pa_holds_its_mass_and_redeposits_at_the_curve_ends():
+    """At 1000 Pa the hysteresis is strong (paper fig. 9b): nothing yields on the way up at
+    0.25 m/s, yet the layer grown at 2 m/s (0.40 M_T, paper 0.40) is held down to 0.25 m/s and
+    redeposits only at 0.1 and 0.05 m/s, onto the curve ends. Every level within 2 % of the
+    steady solver's quasi-static sequence (measured: ≤ 0.6 %, at 0.05 m/s; with the earlier
+    shear-rate redeposition rule the branch was 8–17 % high)."""
+    res = staircase_against_quasi_static(1000.0, [0.05, 0.25, 1.0, 2.0], [1.0, 0.25, 0.1, 0.05])
+    Ms = [lev.M_s / GLASS.M_T for lev in res.levels]
+    assert Ms[1] == 0 and Ms[5] > 0.35  # 0.25 m/s: no layer going up, 0.40 M_T held coming down
+    assert rel(max(Ms), 0.40) < 0.05
+    assert Ms[5] > Ms[6] > Ms[7] > 0  # redeposition step by step
+
+
+@pytest.mark.slow
+def test_up_and_down_staircase_matches_the_quasi_static_sequence():
+    """u_L raised 0.05 -> 2 m/s and lowered to 0.05 m/s at 160 Pa, each level run to steady
+    state: M_s at every level within 2 % of the steady solver's quasi-static sequence, the
+    mass held on the way down and the redeposition at the end emerge from the dynamics."""
+    res = staircase_against_quasi_static(160.0, [0.05, 0.25, 0.5, 1.0, 2.0], [1.0, 0.25, 0.1, 0.05])
     Ms = [l.M_s for l in res.levels]
     assert Ms[5] == pytest.approx(Ms[4], rel=1e-3)  # held on the way down
     assert Ms[-1] < 0.7 * Ms[4]  # redeposited at 0.05 m/s
+
+
+# ------------------------------------------------------------------------------------
+# budgets across yield and redeposition (transient.locked.LockedLayerPDE.budgets)
+
+K_EV = 12  # cells of the event run
+# glass at 160 Pa, overconsolidated: u_L 0 -> 1 m/s in 0.2 s (a layer grows from the seed to
+# 0.33 M_T), held, then 1 -> 0.05 m/s in 0.3 -> 0.4 s (the bottom of the layer stops shearing
+# at t = 0.383 s and redeposits, at about 2 kg m-2 s-1 once u_L = 0.05 m/s)
+EVENT_SETS = [f"run.points={K_EV}", "history.u_L=[[0.0, 0.0], [0.2, 1.0], [0.3, 1.0], [0.4, 0.05]]",
+              "run.until=0.7", "output.interval=0.00025", "run.rtol=1e-8"]
+
+
+@pytest.fixture(scope="module")
+def events_run():
+    """The yield-then-redeposition run (~4 s of CPU; 2801 records, kept in memory only)."""
+    sc = load_scene(SCENE, sets=EVENT_SETS)
+    return sc, run_scene(sc, None, progress=False, figure=False)
+
+
+def _instantaneous_budget_errors(ds):
+    """Per record: |dPdt − net|/scale, |dEdt − net|/scale, |dP_sample_dt − net|/scale, with
+    scale the largest single term (the stretching term Ṁ_s max|u| included)."""
+    u_max = np.abs(ds.u).max("cell").values
+    T_max = np.abs(ds["T"]).max("cell").values
+    Md = np.abs(ds.M_s_dot.values)
+    tiny = 1e-300
+    sP = np.maximum.reduce([np.abs(ds.F_lower.values), np.abs(ds.F_upper.values), np.abs(ds.P_remap.values),
+                            Md * u_max]) + tiny
+    eP = np.abs(ds.dPdt - ds.F_lower - ds.F_upper - ds.P_remap).values / sP
+    sE = np.maximum.reduce([np.abs(ds[k].values) for k in ("Q_heat", "Q_diss", "Q_comp", "q_lower", "q_upper",
+                                                          "E_remap")] + [1.5 * Md * T_max]) + tiny
+    eE = np.abs(ds.dEdt - (ds.Q_heat - ds.Q_diss + ds.Q_comp + ds.q_lower + ds.q_upper + ds.E_remap)).values / sE
+    sS = np.maximum(sP, np.abs(ds.F_plate.values)) + tiny
+    eS = np.abs(ds.dP_sample_dt - ds.F_plate - ds.F_upper).values / sS
+    return eP, eE, eS
+
+
+def test_locked_layer_file_has_the_interface_budgets(settled_025):
+    """The file of a locked-layer run carries the interface terms with units, long names and
+    the budget identity as a comment; at every record the momentum and PT-energy budgets of
+    the shear layer and the momentum budget of the sample hold to round-off (measured
+    ≤ 5e-16 of the largest term), and mass is exact."""
+    ds = settled_025.dataset
+    for k, unit in (("M_s_dot", "kg m-2 s-1"), ("P_remap", "Pa"), ("E_remap", "W m-2"), ("P_sample", "kg m-1 s-1"),
+                    ("dP_sample_dt", "Pa"), ("F_plate", "Pa"), ("M_locked", "kg m-2"), ("mass_defect", "kg m-2")):
+        assert ds[k].attrs["units"] == unit
+        assert ds[k].attrs["long_name"]
+    assert "shear layer" in ds.P_x.attrs["long_name"]
+    assert "whole sample" in ds.P_sample.attrs["long_name"]
+    assert "P_remap" in ds.dPdt.attrs["comment"] and "E_remap" in ds.dEdt.attrs["comment"]
+    eP, eE, eS = _instantaneous_budget_errors(ds)
+    assert eP.max() < 1e-12 and eE.max() < 1e-12 and eS.max() < 1e-12
+    # the layer grew here, so the interface term is really there
+    assert float(ds.M_s_dot.max()) > 1.0 and float(ds.P_remap.max()) > 0.1
+    assert np.max(np.abs(ds.mass_defect.values)) < 1e-12 * GLASS.M_T
+
+
+def test_budgets_are_identities_at_every_record_through_yield_and_redeposition(events_run):
+    """Instantaneous budgets at each of the 2801 records (0.25 ms apart) of a run with a
+    growing and then a redepositing layer, to round-off of the largest term (measured: P
+    1e-16, E 5e-16, sample 4e-16). Mass: M_layer + M_locked = M_T to 1e-12 M_T at every
+    record (measured 2e-16), with M_locked summed over the locked bins of the snapshot."""
+    sc, res = events_run
+    ds = res.dataset
+    assert res.status == "finished"
+    eP, eE, eS = _instantaneous_budget_errors(ds)
+    assert eP.max() < 1e-12, (eP.max(), float(ds.time[np.argmax(eP)]))
+    assert eE.max() < 1e-12, (eE.max(), float(ds.time[np.argmax(eE)]))
+    assert eS.max() < 1e-12, (eS.max(), float(ds.time[np.argmax(eS)]))
+    # the remap terms are not negligible: yield and redeposition both happen in this run
+    assert float(ds.M_s_dot.max()) > 10.0 and float(ds.M_s_dot.min()) < -1.0
+    MT = sc.material.M_T
+    assert np.max(np.abs(ds.mass_defect.values)) < 1e-12 * MT
+    np.testing.assert_allclose((ds.M_layer + ds.M_locked).values, MT, rtol=1e-12, atol=0)
+    # independent of the partial bin: the locked bins hold M_locked to within one bin's mass
+    nb = ds.sizes["bin"]
+    n_locked = (ds.bin_nu.values > 0).sum(axis=1)
+    assert np.all(np.abs(ds.M_locked.values - n_locked * MT / nb) <= MT / nb * (1 + 1e-9))
+
+
+# (window, what happens in it, Simpson tolerances for M_layer, P_x, E_PT, P_sample)
+WINDOWS = [
+    ((0.01, 0.2), "yield", (1e-3, 3e-4, 1e-4, 1e-2)),
+    ((0.32, 0.4), "redeposition starts", (1e-3, 3e-4, 1e-4, 1e-2)),
+    ((0.385, 0.4), "redeposition", (1e-3, 3e-4, 1e-4, 1e-2)),
+]
+
+
+def test_time_integrated_budgets_close_across_yield_and_redeposition(events_run):
+    """X(t2) − X(t1) = ∫ (net source) dt by Simpson's rule on the stored records (0.25 ms),
+    for the layer mass (source M_s_dot), P_x (F_lower + F_upper + P_remap), E_PT (Q_heat −
+    Q_diss + Q_comp + q_lower + q_upper + E_remap) and the whole sample's P_sample (F_plate
+    + F_upper), in three windows: [0.01, 0.2] s, the layer grows from the seed to 0.33 M_T
+    (yield starts at 0.022 s); [0.32, 0.4] s, u_L falls from 1 to 0.05 m/s, the stress at the
+    bottom drops below the sliding friction N_f sin φ and the first bins are redeposited at
+    0.384 s (``events``); [0.385, 0.4] s, the layer redeposits down to 0.124 M_T. Windows end at
+    kinks of u_L (0.2, 0.4 s), where the rates are still smooth, and start after them: just
+    after a kink the stresses change within ~1 ms (the layer's inertia), which no quadrature
+    on the records can follow.
+
+    Error relative to ∫|net source| dt over the window, measured with 12 cells (run.rtol = 1e-8):
+                     M_layer   P_x      E_PT     P_sample
+        yield        6.9e-6    1.2e-6   5.1e-7   1.5e-7
+        onset        2.3e-4    9.1e-5   1.4e-5   2.2e-6
+        redeposition 8.5e-5    3.1e-5   1.4e-5   5.3e-6
+    The onset and redeposition windows are quadrature: the redeposition rate switches on within
+    ~1 ms (M_layer 4.4e-3 at 0.5 ms spacing). Without the interface terms the budgets fail by
+    far (measured with the earlier shear-rate redeposition rule: P_x 2.5 in the yield window,
+    77 in a redeposition window; E_PT 1.8; P_sample without the redeposition term
+    Ṁ_s(u_{K−1} − u_L) of F_plate 0.13); evaluating the records with the bins of the end of
+    the run (weaker redeposited material under the growing layer) puts ∫ M_s_dot dt at 3 times
+    the mass change in the yield window.
+    """
+    sc, res = events_run
+    ds = res.dataset
+    MT = sc.material.M_T
+    t = ds.time.values
+    np.testing.assert_allclose(np.diff(t), 0.00025, rtol=1e-6)
+    M = ds.M_layer.values
+    series = {
+        "M_layer": (M, ds.M_s_dot.values),
+        "P_x": (ds.P_x.values, (ds.F_lower + ds.F_upper + ds.P_remap).values),
+        "E_PT": (ds.E_PT.values, (ds.Q_heat - ds.Q_diss + ds.Q_comp + ds.q_lower + ds.q_upper + ds.E_remap).values),
+        "P_sample": (ds.P_sample.values, (ds.F_plate + ds.F_upper).values),
+    }
+    redeposits = [e[0] for e in json.loads(ds.attrs["events"]) if e[1] == "redeposit"]
+    for (a, b), what, tols in WINDOWS:
+        w = (t > a - 1e-9) & (t < b + 1e-9)
+        assert np.count_nonzero(w) % 2 == 1  # an even number of intervals for Simpson
+        Mw = M[w]
+        # the window really contains the event
+        if what == "yield":
+            assert Mw[0] < 2.5e-3 * MT and Mw[-1] > 0.3 * MT
+            assert np.all(np.diff(Mw) >= -1e-12 * MT)  # round-off at the seed
+        else:
+            # (dense output wiggles by ≤ 4e-9 M_T where the redeposition rate switches off)
+            assert Mw[-1] < Mw[0] - 1e-3 * MT and np.all(np.diff(Mw) <= 1e-8 * MT)
+        if what == "redeposition starts":
+            assert Mw[0] == Mw[1] and any(a < te < b for te in redeposits)
+        for (label, (X, R)), tol in zip(series.items(), tols):
+            change = X[w][-1] - X[w][0]
+            scale = trapezoid(np.abs(R[w]), t[w])
+            assert abs(change) > 0.5 * scale  # the window sees a real change
+            err = abs(change - simpson(R[w], x=t[w])) / scale
+            assert err < tol, (label, what, err)

@@ -14,6 +14,7 @@ import pytest
 
 from transient import closures as cl
 from transient import model, paper_fd, steady
+from transient import operator as op
 from transient.params import material
 
 GLASS = material("glass")
@@ -129,6 +130,83 @@ def test_steady_state_is_balanced(volume_runs):
     w = r.wall
     assert w["q_top"] == pytest.approx(w["D_top"] - w["W_top"], rel=1e-8)
     assert -w["q_bottom"] == pytest.approx(w["D_bottom"] - w["W_bottom"], rel=1e-8)
+
+
+# --------------------------------------------------------------------------------
+# constant volume: N is an unknown of the bordered banded Newton (steady._solve); checked
+# against solves that do not use that machinery
+
+VOLUME_CASES = [("glass", 0.522, 1.2, 41), ("glass", 0.50, 0.6, 41), ("polystyrene", 0.50, 1.2, 21),
+                ("glass-fr100", 0.522, 3.0, 11)]
+
+
+@pytest.mark.parametrize("name,nu_mean,u_L,points", VOLUME_CASES)
+def test_volume_mode_agrees_with_load_mode_at_its_N(name, nu_mean, u_L, points):
+    """A load-mode solve (from its own cold guess) at the load the volume mode returned fills
+    the imposed height and has the same S and profiles. Measured: H to ≤ 1.2e-14, S to
+    ≤ 6.2e-14, u to ≤ 1.9e-12 u_L, T to ≤ 8.3e-12 relative."""
+    mat = material(name)
+    H_target = mat.M_T / (mat.rho_p * nu_mean)
+    r = steady.solve_complete(mat, u_L, nu_mean=nu_mean, points=points)
+    assert r.converged and r.H == pytest.approx(H_target, rel=1e-13)
+    lo = steady.solve_complete(mat, u_L, N=r.N, points=points)
+    assert lo.converged
+    assert lo.H == pytest.approx(H_target, rel=1e-10)
+    assert lo.S == pytest.approx(r.S, rel=1e-10)
+    np.testing.assert_allclose(lo.u, r.u, rtol=0, atol=1e-9 * u_L)
+    np.testing.assert_allclose(lo.T, r.T, rtol=1e-9)
+
+
+@pytest.mark.parametrize("name,nu_mean,u_L,points", VOLUME_CASES[:2])
+def test_volume_mode_is_a_zero_of_the_operators_volume_mode(name, nu_mean, u_L, points):
+    """The operator's own volume mode (N solved from the height inside every evaluation,
+    energy rates with the compression term of dN/dt) evaluated at the returned state finds
+    the same N and no rates. Measured: N to ≤ 3e-14, |d ln T/dt| ≤ 2e-10 1/s,
+    |du/dt| Δm/S ≤ 1.1e-12; a 1e-6 error in ln T gives |d ln T/dt| ≈ 1e-3 1/s."""
+    mat = material(name)
+    H_target = mat.M_T / (mat.rho_p * nu_mean)
+    r = steady.solve_complete(mat, u_L, nu_mean=nu_mean, points=points)
+    P = model.param_vector(mat, volume=True, H_target=H_target)
+    P[op.N_LAST] = 1.001 * r.N  # start the operator's inner iteration away from the answer
+    D = op.new_diag(points)
+    du, dw = np.empty(points), np.empty(points)
+    dm = mat.M_T / points
+    assert op.evaluate(r.u, r.w, dm, r.N, 0.0, u_L, 0.0, P, du, dw, D)
+    assert D[op.R_SCAL, op.S_N] == pytest.approx(r.N, rel=1e-12)
+    assert np.max(np.abs(dw)) < 1e-8
+    assert np.max(np.abs(du)) * dm < 1e-10 * r.S
+
+
+def test_volume_mode_pseudo_transient_fallback():
+    """The pseudo-transient continuation alone (Newton skipped, maxit = 0) reaches the same
+    steady state from the built-in guess: measured S, N to ≤ 6e-14 in 32 steps."""
+    mat, nu_mean, u_L, K = GLASS, 0.522, 1.2, 41
+    H = mat.M_T / (mat.rho_p * nu_mean)
+    r = steady.solve_complete(mat, u_L, nu_mean=nu_mean, points=K)
+    N0 = steady.analytic_limit(mat, u_L, H=H)["N"]
+    prob = steady._Problem(mat, model.STEADY_PHYSICS, K, mat.M_T, N0, u_L, "plate", True, H)
+    u0, w0 = steady._guess(mat, model.STEADY_PHYSICS, K, mat.M_T, N0, u_L, H)
+    u, w, s, ok, its = steady._solve(prob, u0, w0, maxit=0, s=math.log(N0))
+    assert ok and its < 200
+    prob.N = math.exp(s)
+    p = steady._result(prob, u, w, ok, its, mat)
+    assert p.converged
+    assert p.H == pytest.approx(H, rel=1e-13)
+    assert p.S == pytest.approx(r.S, rel=1e-10)
+    assert p.N == pytest.approx(r.N, rel=1e-10)
+
+
+def test_volume_mode_newton_is_exact():
+    """The bordered matrix is the Jacobian of the reduced equations, so Newton converges
+    quadratically: at ν̄ = 0.5 (collisional, where T and N are strongly coupled through the
+    height) continued from 1 % lower u_L it takes 4 steps (measured); with the border
+    row made inexact (∂H/∂ln T dropped, or ∂H/∂ln N halved) it took 12–14."""
+    r = steady.solve_complete(GLASS, 1.2, nu_mean=0.50, points=41)
+    assert steady.solve_complete(GLASS, 1.2, nu_mean=0.50, points=41, guess=r).iterations <= 2
+    near = steady.solve_complete(GLASS, 0.99 * 1.2, nu_mean=0.50, points=41)
+    c = steady.solve_complete(GLASS, 1.2, nu_mean=0.50, points=41, guess=near)
+    assert c.iterations <= 6
+    assert c.S == pytest.approx(r.S, rel=1e-10) and c.N == pytest.approx(r.N, rel=1e-10)
 
 
 # --------------------------------------------------------------------------------

@@ -408,3 +408,39 @@ def test_interrupted_run_leaves_a_valid_file_that_can_be_restarted(tmp_path, mon
     assert more.status == "finished"
     assert float(more.dataset.time[-1]) == pytest.approx(0.5)
     assert rel(more.dataset.S[-1], ref.dataset.S.sel(time=0.5, method="nearest")) < 1e-5
+
+
+def test_volume_mode_flags_a_sample_that_no_longer_fills_the_cell(tmp_path):
+    """glass-fr100 at nu_mean = 0.507, u_L = 7 sqrt(g d) from rest: the cold sample settles
+    under its own weight to H < H_target even at N = 0 (N_f of the Fr/100 law is too weak to
+    hold it up), the start-up does not agitate it enough to lift the plate, and N stays at the
+    operator's lower bound. The file says so (``gap`` > 0 and a warning) instead of reporting a
+    constant-volume state that is not one. (The steady, sheared state at N = 349 Pa exists; it
+    is not reached from rest at this speed.)"""
+    from transient.params import material
+
+    m = material("glass-fr100")
+    sc = load_scene(text=f'''[material]
+preset = "glass-fr100"
+[cell]
+mode = "volume"
+nu_mean = 0.507
+N = 100.0
+[history]
+u_L = [[0.0, 0.0], [0.2, {7.0 * m.sqrt_gd}]]
+[run]
+until = 5.0
+points = {K}
+''')
+    res = go(sc, tmp_path / "gap.nc")
+    ds = res.dataset
+    assert res.status == "finished"
+    assert float(ds.N[-1]) < 1e-12
+    gap = float(ds.gap[-1])
+    assert 0.01 * sc.H_target < gap < 0.05 * sc.H_target  # measured 2.2 %
+    np.testing.assert_allclose(ds.H.values + ds.gap.values, sc.H_target, rtol=1e-12)
+    assert "does not fill the cell" in ds.attrs["warning"]
+    # the volume-mode runs that do hold the constraint report no gap
+    sc2 = make_scene("volume_glass", "run.until=0.3")
+    ds2 = go(sc2).dataset
+    assert float(np.abs(ds2.gap).max()) < 1e-12 * sc2.H_target

@@ -11,9 +11,24 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .operator import evaluate
+from .operator import EPS_G, EPS_U, R_NU, RHO, evaluate
 
 jit = nb.njit(cache=True, error_model="numpy")
+
+
+@jit
+def du_step(uj, uscale, dm, nuj, P):
+    """Difference step for u_j (m/s): 1e-8 of the velocity scale, but at most 1e-3 of the
+    velocity difference over which the smoothed Coulomb laws turn (ε_shear Δy_j in the bulk,
+    ε_slip at a wall). Near rest or in block sliding the cells differ by only ~ε_shear Δy
+    (a seed layer: ~4e-8 m/s), and a step of 1e-8 u_L would cross the whole tanh: the
+    Jacobian was then 20 % wrong and the implicit stepper's Newton iteration failed."""
+    h = 1e-8 * max(abs(uj), uscale)
+    if P[EPS_G] > 0.0:
+        h = min(h, 1e-3 * P[EPS_G] * dm / (P[RHO] * nuj))
+    if P[EPS_U] > 0.0:
+        h = min(h, 1e-3 * P[EPS_U])
+    return h
 
 
 @jit
@@ -26,12 +41,13 @@ def block_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
     J = np.zeros((2, 2, K, 3))
     up = u.copy()
     wp = w.copy()
+    nub = D[R_NU, :K].copy()
     for v in range(2):
         for r in range(3):
             hs = np.zeros(K)
             for j in range(r, K, 3):
                 if v == 0:
-                    h = 1e-8 * max(abs(u[j]), uscale)
+                    h = du_step(u[j], uscale, dm, nub[j], P)
                     up[j] = u[j] + h
                     hs[j] = up[j] - u[j]
                 else:
@@ -61,10 +77,11 @@ def dense_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
     J = np.zeros((2 * K, 2 * K))
     up = u.copy()
     wp = w.copy()
+    nub = D[R_NU, :K].copy()
     for v in range(2):
         for j in range(K):
             if v == 0:
-                h = 1e-8 * max(abs(u[j]), uscale)
+                h = du_step(u[j], uscale, dm, nub[j], P)
                 up[j] = u[j] + h
                 hh = up[j] - u[j]
             else:

@@ -13,13 +13,20 @@ Interface rules (applied in time; ``yield_time`` t_i is their only rate constant
   (σ_b = N + g M_s; μ_y from :mod:`transient.yield_law`):
   dM_s/dt = (M_T/t_i) (S_b − S_y)/S_y.
 * redeposition: material at the bottom of the layer that can no longer shear relative to
-  the locked layer locks: the shear rate there, ∂u/∂y at the interface (negative in
-  forward shear), has risen to the creep rate of the smoothed Coulomb law, −γ_c with
-  γ_c = 3 ``eps_shear`` (a steady solution of the exact law would need it to turn positive;
-  the smoothed law creeps instead): dM_s/dt = −(M_T/t_i) (∂u/∂y + γ_c)/√(g/d) · (M_s − M_seed)/M_s.
-  Redeposited material keeps its density and gets the critical-state yield friction sin φ.
-  At a settled redeposition point ∂u/∂y = −γ_c instead of 0; the shift vanishes with
-  eps_shear (tests: < 1 % in M_s at the default 0.05 1/s).
+  the locked layer locks. With the exact Coulomb law a steady layer needs ∂u/∂y ≤ 0 at its
+  bottom; beyond a curve's end it would need ∂u/∂y > 0, i.e. the stress there, S_b, has
+  fallen below the sliding friction of the material at the base, S_c = N_f(ν_b) sin φ
+  (ν_b the density at the interface). The rule is this stress test, applied in time like
+  yield: dM_s/dt = −(M_T/t_i) (S_c − S_b)/S_c · (M_s − M_seed)/M_s while S_b < S_c.
+  Yield (S_b > S_y ≥ σ_b sin φ ≥ S_c) and redeposition exclude each other; between them
+  (S_c ≤ S_b ≤ S_y) the layer keeps its mass. At a settled redeposition point S_b = S_c,
+  which in the exact law is ∂u/∂y = 0 at the bottom: the curve's end of §3.3. (A test on the
+  shear rate instead, ∂u/∂y > −3ε, settled anywhere in the creep band of the smoothed law,
+  8–17 % in M_s off the curve's end at 1000 Pa.) Redeposited material keeps its density and
+  gets the critical-state yield friction sin φ. At a curve's end the slip over the interface
+  vanishes with ∂u/∂y, so the interface friction is mobilised only as far as the wall
+  smoothing ``eps_slip`` allows: the settled M_s converges as it shrinks (1000 Pa, 0.05 m/s:
+  −2.6 % at 5e-5 m/s, −0.57 % at the default 5e-6, −0.13 % at 5e-7).
 * loose material (on the loose branch of the yield law) that carries more than its
   strength compacts in place to the density whose strength equals the stress (after each
   accepted step); it joins the shear layer only once at the critical state.
@@ -27,6 +34,13 @@ Interface rules (applied in time; ``yield_time`` t_i is their only rate constant
 Both rates vanish in a steady state, which therefore lies on the yield line or at the end
 of the steady curve (or holds its mass below the line), whatever t_i: the tests show the
 settled state does not depend on it.
+
+Budgets: the mass that crosses the interface carries momentum and PT energy into (yield)
+or out of (redeposition) the shear layer; with it the momentum and energy budgets of the
+layer and of the whole sample are exact identities of the discrete operator
+(:meth:`LockedLayerPDE.budgets`, written to the output by :mod:`transient.output`). The
+output evaluates stored states with the locked bins as they were then
+(:meth:`LockedLayer.as_of`: every change of the bins is journalled for it).
 
 Birth of a shear layer: the layer never vanishes; a seed of mass M_seed = seed·M_T
 (default 2e-3 M_T, about a hundredth of a particle diameter; a thinner seed makes the start of block sliding needlessly stiff, because its two Coulomb contacts are then nearly equal) always sits at the upper
@@ -46,6 +60,7 @@ from pde import CartesianGrid, FieldCollection, ScalarField
 from pde.pdes.base import PDEBase
 
 from . import operator as op
+from .jacobian import du_step
 from .history import History
 from .model import Physics, param_vector
 from .params import Material, ParameterError
@@ -72,6 +87,10 @@ class LockedLayer:
         self.kind = np.full(self.nb, KIND_DENSITY)
         self.state = np.full(self.nb, STATE_PACKED)
         self.M_mark = 0.0  # interface position after the last accepted step
+        # every change of the bins (redeposition, compaction) as (t, bins, old ν, old kind),
+        # in the order made: the output re-evaluates the rates of stored states after the run
+        # and needs the bins as the right-hand side saw them then (see ``as_of``)
+        self.journal: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
 
     @classmethod
     def preparation(cls, mat: Material, kind: str, *, nu1: float | None = None, profile=None,
@@ -109,6 +128,45 @@ class LockedLayer:
             h += float(np.sum(self.dmb / (self.mat.rho_p * nu[b + 1:])))
         return h
 
+    def log_change(self, t: float, idx, nu_old: np.ndarray, kind_old: np.ndarray) -> None:
+        """Journal a change of bins ``idx`` made after the step that ended at t (s); ``nu_old``,
+        ``kind_old``: their values before it. Diagnostics only: the dynamics never read it."""
+        idx = np.asarray(idx, dtype=np.int64)
+        if idx.size:
+            self.journal.append((float(t), idx, np.asarray(nu_old, float).copy(), np.asarray(kind_old, float).copy()))
+
+    def as_of(self, times) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(ν, kind) of every bin as the right-hand side saw them at each of ``times`` (s).
+
+        A change made after the step ending at t_c is seen by the rates only at t > t_c, so
+        it is undone for every time t < t_c (and kept at t = t_c, where the next step starts).
+        Stored states come from the steppers' dense output inside a step, before the bins
+        were changed at its end; evaluating them with the bins of the end of the run would
+        give them a yield strength they did not have (redeposited material is weaker)."""
+        times = np.asarray(times, float)
+        out: list = [None] * times.size
+        nu = self.nu.copy()
+        kind = self.kind.copy()
+        j = len(self.journal) - 1
+        for i in np.argsort(times, kind="stable")[::-1]:
+            while j >= 0 and self.journal[j][0] > times[i]:
+                _, idx, nu_o, kind_o = self.journal[j]
+                nu[idx] = nu_o
+                kind[idx] = kind_o
+                j -= 1
+            out[i] = (nu.copy(), kind.copy())
+        return out
+
+    def mass_locked(self, M_s: float, nu: np.ndarray | None = None) -> float:
+        """Mass per unit area (kg/m²) of the locked material below the interface m = M_s,
+        summed over the bins: a bin counts with its part below M_s, and only if it is
+        locked in ``nu`` (a snapshot, ν = 0 where the material shears; default the current
+        densities). Equals M_T − M_s unless the bins disagree with the interface."""
+        nu = self.nu if nu is None else nu
+        b = np.arange(self.nb)
+        part = np.clip(b + 1.0 - M_s / self.dmb, 0.0, 1.0)
+        return float(self.dmb * np.sum(part[nu > 0]))
+
     def snapshot(self, M_s: float):
         """(state, ν) per bin at this instant: shearing bins carry state 0 and ν = 0."""
         st = self.state.copy()
@@ -128,7 +186,6 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb
     w = y[K:2 * K]
     ok = op.evaluate(u, w, dm, N, Ndot, Ub, 0.0, P, out[:K], out[K:2 * K], D)
     Sb = -D[op.R_TAU, K]
-    gb = D[op.R_GAMMA, K]
     sig = N + P[op.GRAV] * Ms
     # strength interpolated linearly between bin centres: a layered sample then has a
     # continuous (kinked) yield stress, which an implicit stepper can cross
@@ -145,11 +202,14 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb
     rate = 0.0
     if Sb > Sy and Ms < MT * (1.0 - 1e-9):
         rate += MT / ti * (Sb - Sy) / Sy
-    # the bottom of the layer no longer shears once its rate is down to the creep of the
-    # smoothed Coulomb law (|∂u/∂y| ≤ 3 eps_shear) or reversed
-    gc = 3.0 * P[op.EPS_G]
-    if gb > -gc:
-        rate -= MT / ti * (gb + gc) / gref * (Ms - Mseed) / Ms
+    # the bottom of the layer can no longer shear once the stress it carries is below the
+    # sliding friction of its own material, N_f(ν_b) sin φ: the exact Coulomb law would then
+    # need a reversed shear rate there. A stress test, not a shear-rate test: the smoothed
+    # law creeps at |∂u/∂y| ~ ε over a wide range of M_s near a curve's end, so a threshold
+    # on the rate fixed the settled M_s only to within that range (8–17 % at 1000 Pa).
+    Sc = op._nf(D[op.R_SCAL, op.S_NUWB], P) * P[op.SINPHI]
+    if Sb < Sc and Sc > 0.0:
+        rate -= MT / ti * (Sc - Sb) / Sc * (Ms - Mseed) / Ms
     out[2 * K] = rate
     if rate != 0.0:
         T = np.exp(w)
@@ -165,9 +225,10 @@ def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, 
     _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, f0, D)
     J = np.empty((n, n))
     yp = y.copy()
+    nub = D[op.R_NU, :K].copy()
     for j in range(n):
         if j < K:
-            h = 1e-8 * max(abs(y[j]), uscale)
+            h = du_step(y[j], uscale, y[2 * K] / K, nub[j], P)
         elif j < 2 * K:
             h = 1e-8 * max(abs(y[j]), 1.0)
         else:
@@ -274,20 +335,112 @@ class LockedLayerPDE(PDEBase):
     def extra_atol(self) -> float:
         return 1e-8 * self.mat.M_T
 
-    def _args(self, t):
+    def _args(self, t, bins=None):
+        nu, kind = (self.locked.nu, self.locked.kind) if bins is None else bins
         return (self.N(t), self.N.slope(t), self.u_L(t), self.P, self.mat.M_T, self.M_seed,
-                self.yield_time, self.gref, self.T_in, self.locked.nu, self.locked.kind,
-                self.locked.dmb, self.lawp)
+                self.yield_time, self.gref, self.T_in, nu, kind, self.locked.dmb, self.lawp)
 
-    def evaluate(self, data: np.ndarray, t: float, M_s: float | None = None):
-        """Rates (2, K), diagnostics D and success flag; the rate of M_s is in D[R_SCAL, NSCAL−1]."""
+    def evaluate(self, data: np.ndarray, t: float, M_s: float | None = None, bins=None):
+        """Rates (2, K), diagnostics D and success flag; the rate of M_s is in D[R_SCAL, NSCAL−1].
+
+        bins: (ν, kind) of the locked bins to use instead of the current ones (for stored
+        states of the past, see :meth:`LockedLayer.as_of`)."""
         K = data.shape[1]
         y = np.concatenate([data.ravel(), [self.M_s if M_s is None else M_s]])
         out = np.empty(2 * K + 1)
         D = op.new_diag(K)
-        ok = _layer_rates(y, K, *self._args(t), out, D)
+        ok = _layer_rates(y, K, *self._args(t, bins), out, D)
         D[op.R_SCAL, op.NSCAL - 1] = out[-1]
         return out[:2 * K].reshape(2, K), D, ok
+
+    def budgets(self, data: np.ndarray, t: float, M_s: float, bins=None):
+        r"""Momentum and pseudo-thermal energy budgets of the shear layer and of the sample at
+        one state; returns (terms, rates, D, ok) with ``rates``, ``D``, ``ok`` of :meth:`evaluate`.
+
+        ``terms`` (SI): ``M_s_dot`` (kg m⁻² s⁻¹), ``P_x``, ``P_sample`` (kg m⁻¹ s⁻¹),
+        ``dPdt``, ``F_lower``, ``F_upper``, ``P_remap``, ``F_plate``, ``dP_sample_dt`` (Pa),
+        ``E_PT`` (J m⁻²), ``dEdt``, ``Q_heat``, ``Q_diss``, ``Q_comp``, ``q_lower``,
+        ``q_upper``, ``E_remap`` (W m⁻²). Exact identities of the discrete operator (derived
+        below; round-off only, whatever the state):
+
+            dP_x/dt       = F_lower + F_upper + P_remap
+            dE_PT/dt      = Q_heat − Q_diss + Q_comp + q_lower + q_upper + E_remap
+            dP_sample/dt  = F_plate + F_upper
+
+        Derivation. The state is (u_j, T_j, M_s), j = 0 … K−1 from the upper plate; the cells
+        have the mass Δm = M_s/K, so a cell's mass changes with Ṁ_s = dM_s/dt, and
+        P_x = Δm Σ u_j, E_PT = (3/2) Δm Σ T_j. The rates are the operator's plus the remap of
+        :func:`~transient.operator.add_remap`: with ṁ_f = (f/K) Ṁ_s the upward mass flux through
+        face f (f = 0 the upper plate, f = K the interface) and û_f, T̂_f the upwind values
+        there (û_f = u_f, the cell below, if ṁ_f > 0, else u_{f−1}, the cell above; at the
+        interface û_K = U_b = u_L, T̂_K = T_in if Ṁ_s > 0 (yield), else u_{K−1}, T_{K−1}):
+
+            Δm du_j/dt         = τ_j − τ_{j+1} + ṁ_{j+1}(û_{j+1} − u_j) − ṁ_j(û_j − u_j)
+            (3/2) Δm dT_j/dt   = q_{j+1} − q_j + Π_j − Φ_j + C_j
+                                 + (3/2)[ṁ_{j+1}(T̂_{j+1} − T_j) − ṁ_j(T̂_j − T_j)]
+
+        (Φ_j the dissipation, C_j the compression work, both per cell). Then
+
+            dP_x/dt = (Ṁ_s/K) Σ u_j + Σ Δm du_j/dt.
+
+        The stresses telescope, Σ (τ_j − τ_{j+1}) = τ_0 − τ_K = F_upper + F_lower. In the
+        remap, Σ_j (ṁ_{j+1} − ṁ_j) u_j = (Ṁ_s/K) Σ u_j cancels the stretching term exactly
+        (ṁ_{j+1} − ṁ_j = Ṁ_s/K for every cell), and the face fluxes telescope because both
+        cells at a face use the same upwind value: Σ_j (ṁ_{j+1} û_{j+1} − ṁ_j û_j) =
+        ṁ_K û_K − ṁ_0 û_0 = Ṁ_s û_K (ṁ_0 = 0: the upper plate does not move in m). Hence
+
+            P_remap = Ṁ_s û_K,      and likewise      E_remap = (3/2) Ṁ_s T̂_K:
+
+        yield brings in material at the lower-wall speed (P_remap = Ṁ_s u_L, E_remap =
+        (3/2) Ṁ_s T_in ≈ 0); redeposition takes away material with the bottom cell's
+        velocity and PT energy (the upwind cell value, not the wall value u_w). The PT energy
+        of redeposited material is lost to the sample: the locked layer carries none.
+
+        Whole sample: the locked layer, mass M_T − M_s, moves rigidly with the lower plate,
+        P_sample = P_x + (M_T − M_s) u_L. Its balance, dP_locked/dt = F_plate − F_lower −
+        P_remap (the force of the plate, the reaction of the shear layer on its surface, and
+        the momentum that leaves with the mass), gives the plate's force on the sample
+
+            F_plate = F_lower + Ṁ_s(û_K − u_L) + (M_T − M_s) du_L/dt,
+
+        with dP_sample/dt = F_plate + F_upper. Yield (û_K = u_L) adds nothing: the entering
+        material already moves with the plate; redeposition adds the force that brings the
+        redeposited material from u_{K−1} to the plate speed. du_L/dt is right-continuous at
+        kinks of the driving, so F_plate jumps there. M_s here is the integrated layer mass
+        (the seed included) and M_T − M_s the locked mass (= ``LockedLayer.mass_locked``).
+        """
+        K = data.shape[1]
+        rates, D, ok = self.evaluate(data, t, M_s, bins)
+        Mdot = float(D[op.R_SCAL, op.NSCAL - 1])
+        u = np.asarray(data[0], float)
+        T = D[op.R_T, :K]
+        dm = M_s / K
+        uL = self.u_L(t)
+        # the upwind values at the interface, chosen exactly as in operator.add_remap
+        # (its flux through face K is computed as K·Ṁ_s/K, whose sign is Ṁ_s's)
+        mb = K * Mdot / K
+        u_up = uL if mb > 0.0 else u[K - 1]
+        T_up = self.T_in if mb > 0.0 else T[K - 1]
+        F_lower, F_upper = -D[op.R_TAU, K], D[op.R_TAU, 0]
+        P_remap = Mdot * u_up
+        F_plate = F_lower + Mdot * (u_up - uL) + (self.mat.M_T - M_s) * self.u_L.slope(t)
+        # the true time derivatives: the cell mass changes with M_s as well
+        dPdt = dm * np.sum(rates[0]) + Mdot / K * np.sum(u)
+        terms = {
+            "M_s_dot": Mdot,
+            "P_x": dm * np.sum(u), "dPdt": dPdt,
+            "F_lower": F_lower, "F_upper": F_upper, "P_remap": P_remap,
+            "P_sample": dm * np.sum(u) + (self.mat.M_T - M_s) * uL,
+            "F_plate": F_plate,
+            # differentiated, not summed from the forces: the identity is then a check
+            "dP_sample_dt": dPdt - Mdot * uL + (self.mat.M_T - M_s) * self.u_L.slope(t),
+            "E_PT": 1.5 * dm * np.sum(T),
+            "dEdt": 1.5 * dm * np.sum(rates[1] * T) + 1.5 * Mdot / K * np.sum(T),
+            "Q_heat": np.sum(D[op.R_HEAT, :K]), "Q_diss": np.sum(D[op.R_DISS, :K]),
+            "Q_comp": np.sum(D[op.R_COMP, :K]), "q_lower": D[op.R_Q, K], "q_upper": -D[op.R_Q, 0],
+            "E_remap": 1.5 * Mdot * T_up,
+        }
+        return {k: float(v) for k, v in terms.items()}, rates, D, ok
 
     def evolution_rate(self, state, t=0):  # type: ignore
         out, _, ok = self.evaluate(state.data, t)
@@ -334,6 +487,8 @@ class LockedLayerPDE(PDEBase):
             b0 = int(math.floor(M_s / L.dmb))
             b1 = int(math.ceil(L.M_mark / L.dmb))
             marked = False
+            span = np.arange(max(b0, 0), min(b1, L.nb))
+            nu_old, kind_old = L.nu[span].copy(), L.kind[span].copy()
             for b in range(max(b0, 0), min(b1, L.nb)):
                 mc = (b + 0.5) * L.dmb
                 if M_s <= mc < L.M_mark and mc >= 2.0 * self.M_seed:
@@ -341,6 +496,8 @@ class LockedLayerPDE(PDEBase):
                     L.kind[b] = KIND_CRITICAL
                     L.state[b] = STATE_REDEPOSITED
                     marked = True
+            if marked:
+                L.log_change(t, span, nu_old, kind_old)
             if marked and (not self.events or self.events[-1][1] != "redeposit"):
                 self.events.append((t, "redeposit", M_s))
         L.M_mark = M_s
@@ -349,7 +506,11 @@ class LockedLayerPDE(PDEBase):
             _, D, _ = self.evaluate(y[:2 * K].reshape(2, K), t, M_s)
             S = -D[op.R_TAU, K]
             if S > 0:
+                nu_old = L.nu.copy()
                 n_c = _compact(L.nu, L.kind, L.state, L.dmb, M_s, self.N(t), self.P[op.GRAV], S, self.lawp)
+                if n_c > 0:
+                    ch = np.nonzero(L.nu != nu_old)[0]
+                    L.log_change(t, ch, nu_old[ch], L.kind[ch])  # compaction keeps the kind
                 if n_c == 0:
                     L.has_loose = bool(np.any(_loose_mask(L.nu, L.kind, L.dmb, self.N(t), self.P[op.GRAV], self.lawp)))
         return changed

@@ -40,7 +40,7 @@ class Physics:
     compression: bool = True
     T_floor: float = 1e-10
     eps_shear: float = 0.05
-    eps_slip: float = 5e-5
+    eps_slip: float = 5e-6
     yield_time: float = 0.01
     seed: float = 2e-3
 

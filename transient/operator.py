@@ -141,8 +141,11 @@ def _nf(nu, P):
 
 
 @jit
-def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out):
-    """Residuals of the two wall conditions and the wall quantities; see module docstring."""
+def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out, lin):
+    """Residuals of the two wall conditions and the wall quantities; see module docstring.
+
+    lin: use the first-order two-point wall gradient instead of the quadratic one (the
+    fallback of ``wall_solve`` when the quadratic leaves the conditions without a root)."""
     rho = P[RHO]
     d = P[DIAM]
     eta = P[ETA]
@@ -150,9 +153,14 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out):
     Tw = math.exp(lw)
     sT = math.sqrt(Tw + P[TFLOOR])
     nuw = solve_nu(sig, Tw, P)
-    c0 = -(y1 + y2) / (y1 * y2)
-    c1 = y2 / (y1 * (y2 - y1))
-    c2 = -y1 / (y2 * (y2 - y1))
+    if lin:
+        c0 = -1.0 / y1
+        c1 = 1.0 / y1
+        c2 = 0.0
+    else:
+        c0 = -(y1 + y2) / (y1 * y2)
+        c1 = y2 / (y1 * (y2 - y1))
+        c2 = -y1 / (y2 * (y2 - y1))
     sg = -1.0 if top else 1.0  # distances are measured into the material
     # f1v, f2v: (u, T, nu) at the first and second centre
     Gu = sg * (c0 * uw + c1 * f1v[0] + c2 * f2v[0])
@@ -222,14 +230,14 @@ def _illinois(a, fa, b, fb, c, fc, side, root_above_c):
 
 
 @jit
-def _r1_at(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r):
+def _r1_at(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin):
     # oriented so that it decreases with u_w at either wall
-    _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+    _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin)
     return -r[0] if top else r[0]
 
 
 @jit
-def _solve_u(lw, top, U, sig, f1v, f2v, y1, y2, P, r, uscale):
+def _solve_u(lw, top, U, sig, f1v, f2v, y1, y2, P, r, uscale, lin):
     """u_w solving the shear condition at fixed ln T_w: the residual is strictly decreasing
     in u_w, so a bracket is expanded and closed by the Illinois method."""
     if P[SW_SLIP] < 0.5:
@@ -239,27 +247,27 @@ def _solve_u(lw, top, U, sig, f1v, f2v, y1, y2, P, r, uscale):
     span = max(b - a, 1e-6 * uscale)
     a -= span
     b += span
-    fa = _r1_at(a, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
-    fb = _r1_at(b, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+    fa = _r1_at(a, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin)
+    fb = _r1_at(b, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin)
     for k in range(60):
         if fa >= 0.0:
             break
         a -= span
         span *= 2.0
-        fa = _r1_at(a, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+        fa = _r1_at(a, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin)
     for k in range(60):
         if fb <= 0.0:
             break
         b += span
         span *= 2.0
-        fb = _r1_at(b, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+        fb = _r1_at(b, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin)
     side = 0
     c = 0.5 * (a + b)
     for k in range(200):
         c = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
         if not (a < c < b):
             c = 0.5 * (a + b)
-        fc = _r1_at(c, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+        fc = _r1_at(c, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin)
         if fc == 0.0 or (b - a) < 1e-15 * uscale:
             break
         a, fa, b, fb, side = _illinois(a, fa, b, fb, c, fc, side, fc > 0.0)
@@ -269,28 +277,28 @@ def _solve_u(lw, top, U, sig, f1v, f2v, y1, y2, P, r, uscale):
 
 
 @jit
-def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale):
+def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale, lin):
     """Robust fallback: nested one-dimensional bracketed solves, u_w inside ln T_w."""
     r = np.empty(12)
     l0 = math.log(max(f1v[1], 1e-300))
     a = l0 - 1.0
     b = l0 + 1.0
     o = -1.0 if top else 1.0  # orient the energy residual to increase with T_w
-    ua = _solve_u(a, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+    ua = _solve_u(a, top, U, sig, f1v, f2v, y1, y2, P, r, uscale, lin)
     fa = o * r[1]
-    ub = _solve_u(b, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+    ub = _solve_u(b, top, U, sig, f1v, f2v, y1, y2, P, r, uscale, lin)
     fb = o * r[1]
     for k in range(100):
         if fa <= 0.0 or a < -690.0:
             break
         a -= 4.0
-        ua = _solve_u(a, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+        ua = _solve_u(a, top, U, sig, f1v, f2v, y1, y2, P, r, uscale, lin)
         fa = o * r[1]
     for k in range(100):
         if fb >= 0.0 or b > 50.0:
             break
         b += 4.0
-        ub = _solve_u(b, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+        ub = _solve_u(b, top, U, sig, f1v, f2v, y1, y2, P, r, uscale, lin)
         fb = o * r[1]
     if not (fa <= 0.0 <= fb):
         return ua, math.exp(a), False
@@ -301,14 +309,14 @@ def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale):
         c = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
         if not (a < c < b):
             c = 0.5 * (a + b)
-        uc = _solve_u(c, top, U, sig, f1v, f2v, y1, y2, P, r, uscale)
+        uc = _solve_u(c, top, U, sig, f1v, f2v, y1, y2, P, r, uscale, lin)
         fc = o * r[1]
         if fc == 0.0 or (b - a) < 1e-14:
             break
         a, fa, b, fb, side = _illinois(a, fa, b, fb, c, fc, side, fc < 0.0)
         if abs(fc) <= 1e-12 * r[10]:
             break
-    _wall_residual(uc, c, top, U, sig, f1v, f2v, y1, y2, P, res)
+    _wall_residual(uc, c, top, U, sig, f1v, f2v, y1, y2, P, res, lin)
     ok = abs(res[0]) <= 1e-9 * res[9] and abs(res[1]) <= 1e-9 * res[10]
     return uc, math.exp(c), ok
 
@@ -328,15 +336,15 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
     ok = False
     uscale = max(abs(U), abs(f1v[0]), abs(f2v[0]), 1e-9)
     for it in range(30):
-        _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r)
+        _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, False)
         # Jacobian by differences: the residuals are smooth in (u_w, ln T_w)
         hl = 1e-7
-        _wall_residual(uw, lw + hl, top, U, sig, f1v, f2v, y1, y2, P, rp)
+        _wall_residual(uw, lw + hl, top, U, sig, f1v, f2v, y1, y2, P, rp, False)
         j12 = (rp[0] - r[0]) / hl
         j22 = (rp[1] - r[1]) / hl
         if P[SW_SLIP] > 0.5:
             hu = 1e-7 * uscale
-            _wall_residual(uw + hu, lw, top, U, sig, f1v, f2v, y1, y2, P, rp)
+            _wall_residual(uw + hu, lw, top, U, sig, f1v, f2v, y1, y2, P, rp, False)
             j11 = (rp[0] - r[0]) / hu
             j21 = (rp[1] - r[1]) / hu
             det = j11 * j22 - j12 * j21
@@ -360,13 +368,21 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
         if abs(dl) < 1e-13 and abs(du) < 1e-13 * uscale:
             ok = True
             break
-    _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res)
+    _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, False)
     if not ok:
         # converged to round-off even if the step test could not resolve it
         ok = abs(res[0]) <= 1e-10 * res[9] and abs(res[1]) <= 1e-10 * res[10]
     if ok and math.isfinite(uw) and math.isfinite(lw):
         return uw, math.exp(lw), True
-    return _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale)
+    uw, Tw, ok = _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale, False)
+    if ok:
+        return uw, Tw, ok
+    # The quadratic through the wall and two centres can leave the energy condition
+    # without a root when T is strongly curved next to the wall (a cold bed heated from
+    # inside, a sudden plate jump): the extrapolated gradient then has the wrong sign for
+    # every T_w. The two-point gradient is monotone in T_w, so a root always exists; it is
+    # first order, but only used in such transients, never in a smooth settled state.
+    return _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale, True)
 
 
 @jit
@@ -433,7 +449,10 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     ok = True
     M = dm * K
     if P[MODE_VOLUME] > 0.5:
-        # N such that Σ Δm/(ρ_p ν_j) = H_target; Newton on ln N with bisection safeguard
+        # N such that Σ Δm/(ρ_p ν_j) = H_target; Newton on ln N with bisection safeguard.
+        # ln N is bounded below by −50: a sample shorter than H_target even at N → 0 (cold,
+        # settled under its own weight) keeps N = e^-50 Pa and H < H_target (run.py reports
+        # the gap); the constraint is then not met, by design rather than by failure
         lN = math.log(P[N_LAST]) if P[N_LAST] > 0.0 else math.log(max(N, 1e-3))
         lo = -50.0
         hi = 50.0

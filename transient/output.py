@@ -4,6 +4,15 @@ Written atomically: the dataset goes to ``OUT.nc.part`` and is renamed when comp
 crash never leaves a half-written file. Records with a non-finite value are never written;
 the global attribute ``status`` says how the run ended ("steady", "finished",
 "interrupted", "failed: …").
+
+Budgets (every record, exact to round-off): dPdt = F_lower + F_upper and dEdt = Q_heat −
+Q_diss + Q_comp + q_lower + q_upper for a layer of fixed mass. With a locked layer P_x and
+E_PT are those of the shear layer (mass M_layer, cells of M_layer/K), dPdt and dEdt their
+true time derivatives including the change of the cell mass, and the mass crossing the
+interface adds P_remap and E_remap (``LOCKED_SERIES``; derivation in
+:meth:`transient.locked.LockedLayerPDE.budgets`). The whole sample (locked layer moving with
+the lower plate included) has P_sample with dP_sample_dt = F_plate + F_upper, F_plate the
+force of the lower plate on the locked layer. Mass: M_layer + M_locked = M_T (``mass_defect``).
 """
 
 from __future__ import annotations
@@ -27,18 +36,42 @@ SERIES = {
     "Delta": ("m", "shear-layer thickness"),
     "slip_upper": ("m s-1", "slip velocity at the upper plate, u_w - 0"),
     "slip_lower": ("m s-1", "slip velocity at the lower plate, u_L - u_w"),
-    "P_x": ("kg m-1 s-1", "x-momentum per unit area"),
-    "dPdt": ("Pa", "rate of change of x-momentum per unit area"),
-    "F_lower": ("Pa", "x-force per unit area of the lower plate on the sample"),
+    "P_x": ("kg m-1 s-1", "x-momentum per unit area of the shear layer (the whole sample without a locked layer)"),
+    "dPdt": ("Pa", "time derivative of P_x (with a locked layer including the change of the cell mass M_layer/K)"),
+    "F_lower": ("Pa", "x-force per unit area of the lower wall of the shear layer on it "
+                      "(the lower plate, or the surface of the locked layer)"),
     "F_upper": ("Pa", "x-force per unit area of the upper plate on the sample"),
-    "E_PT": ("J m-2", "pseudo-thermal energy per unit area, sum of (3/2) T dm"),
-    "dEdt": ("W m-2", "rate of change of pseudo-thermal energy per unit area"),
+    "E_PT": ("J m-2", "pseudo-thermal energy per unit area, sum of (3/2) T dm over the shear layer"),
+    "dEdt": ("W m-2", "time derivative of E_PT (with a locked layer including the change of the cell mass M_layer/K)"),
     "Q_heat": ("W m-2", "collisional shear work (PT source)"),
     "Q_diss": ("W m-2", "collisional dissipation (PT sink)"),
     "Q_comp": ("W m-2", "compression work of the collisional pressure"),
-    "q_lower": ("W m-2", "PT flux from the lower wall into the sample"),
+    "q_lower": ("W m-2", "PT flux from the lower wall of the shear layer into it (the lower plate, or the locked layer)"),
     "q_upper": ("W m-2", "PT flux from the upper wall into the sample"),
 }
+# only with a locked layer (exact identities: see transient.locked.LockedLayerPDE.budgets)
+LOCKED_SERIES = {
+    "M_s_dot": ("kg m-2 s-1", "rate of change of the shear-layer mass M_layer (yield > 0, redeposition < 0)"),
+    "P_remap": ("Pa", "x-momentum carried into the shear layer by the mass crossing the interface"),
+    "E_remap": ("W m-2", "pseudo-thermal energy carried into the shear layer by the mass crossing the interface"),
+    "P_sample": ("kg m-1 s-1", "x-momentum per unit area of the whole sample: shear layer plus locked layer "
+                               "moving with the lower plate"),
+    "dP_sample_dt": ("Pa", "time derivative of P_sample"),
+    "F_plate": ("Pa", "x-force per unit area of the lower plate on the sample (on the locked layer)"),
+}
+MASS_SERIES = {
+    "M_locked": ("kg m-2", "mass of the locked layer, summed over the locked bins below the interface"),
+    "mass_defect": ("kg m-2", "M_layer + M_locked - M_T (zero to round-off: mass is exact)"),
+}
+BUDGET_COMMENTS = {
+    "dPdt": "dPdt = F_lower + F_upper (+ P_remap with a locked layer), exact to round-off at every record",
+    "dEdt": "dEdt = Q_heat - Q_diss + Q_comp + q_lower + q_upper (+ E_remap with a locked layer), exact to round-off",
+    "dP_sample_dt": "dP_sample_dt = F_plate + F_upper; F_plate = F_lower + M_s_dot (u_in - u_L) + "
+                    "(M_T - M_layer) du_L/dt, u_in = u_L on yield, the bottom cell's u on redeposition",
+    "P_remap": "M_s_dot times the upwind velocity at the interface: u_L on yield, the bottom cell's u on redeposition",
+    "E_remap": "1.5 M_s_dot times the upwind T at the interface: T_in on yield, the bottom cell's T on redeposition",
+}
+
 PROFILES = {
     "u": ("m s-1", "velocity", "cell"),
     "T": ("m2 s-2", "granular temperature", "cell"),
@@ -65,24 +98,40 @@ def records(eq, times, states, *, lock_rate: float, extras=None, bins=None) -> d
 
     extras: the layer mass M_s (kg/m²) per record for a run with a locked layer; then
     heights include the locked layer, M_s ≤ 2 M_seed counts as no shear layer, and
-    ``M_layer`` holds the raw layer mass (seed included).
+    ``M_layer`` holds the raw layer mass (seed included). The budgets then come from
+    :meth:`~transient.locked.LockedLayerPDE.budgets` (with the mass crossing the interface,
+    ``LOCKED_SERIES``), evaluated with the locked bins as they were at each record, and
+    ``M_locked`` is summed over the bin snapshot ``bins`` (per record (state, ν)).
     """
     K = states[0].shape[1]
-    out = {k: [] for k in list(SERIES) + list(PROFILES) + ["M_layer"]}
+    keys = list(SERIES) + list(PROFILES) + ["M_layer"]
+    if extras is not None:
+        keys += list(LOCKED_SERIES) + list(MASS_SERIES)
+        # the bins as the rates saw them at each record: redeposition and compaction later
+        # in the run change the strength below the interface
+        seen = eq.locked.as_of(times)
+    out = {k: [] for k in keys}
     for i, (t, s) in enumerate(zip(times, states)):
         if extras is not None:
             M_lay = float(extras[i])
-            rates, D, ok = eq.evaluate(s, t, M_lay)
+            bud, rates, D, ok = eq.budgets(s, t, M_lay, seen[i])
             dm = M_lay / K
-            H_lock = eq.locked.height_below(M_lay, bins[i][1] if bins is not None else None)
+            snap = bins[i][1] if bins is not None else None
+            H_lock = eq.locked.height_below(M_lay, snap)
+            M_lock = eq.locked.mass_locked(M_lay, snap)
         else:
             M_lay = eq.M
             rates, D, ok = eq.evaluate(s, t)
             dm = eq.M / K
             H_lock = 0.0
+            Tdot = rates[1] * D[op.R_T, :K]
+            bud = {"P_x": dm * np.sum(s[0]), "dPdt": dm * np.sum(rates[0]),
+                   "F_lower": -D[op.R_TAU, K], "F_upper": D[op.R_TAU, 0],
+                   "E_PT": 1.5 * dm * np.sum(D[op.R_T, :K]), "dEdt": 1.5 * dm * np.sum(Tdot),
+                   "Q_heat": np.sum(D[op.R_HEAT, :K]), "Q_diss": np.sum(D[op.R_DISS, :K]),
+                   "Q_comp": np.sum(D[op.R_COMP, :K]), "q_lower": D[op.R_Q, K], "q_upper": -D[op.R_Q, 0]}
         sc = D[op.R_SCAL]
         gam = D[op.R_GAMMA, : K + 1]
-        Tdot = rates[1] * D[op.R_T, :K]
         if extras is not None:
             locked = np.zeros(K, bool)  # the layer shears; the locked layer is in the bins
             no_layer = M_lay <= 2.0 * eq.M_seed
@@ -96,11 +145,7 @@ def records(eq, times, states, *, lock_rate: float, extras=None, bins=None) -> d
             "S": -D[op.R_TAU, 0], "N": sc[op.S_N], "H": sc[op.S_H] + H_lock, "u_L": eq.u_L(t),
             "M_s": M_s, "Delta": Delta, "M_layer": M_lay,
             "slip_upper": sc[op.S_UWT], "slip_lower": eq.u_L(t) - sc[op.S_UWB],
-            "P_x": dm * np.sum(s[0]), "dPdt": dm * np.sum(rates[0]),
-            "F_lower": -D[op.R_TAU, K], "F_upper": D[op.R_TAU, 0],
-            "E_PT": 1.5 * dm * np.sum(D[op.R_T, :K]), "dEdt": 1.5 * dm * np.sum(Tdot),
-            "Q_heat": np.sum(D[op.R_HEAT, :K]), "Q_diss": np.sum(D[op.R_DISS, :K]),
-            "Q_comp": np.sum(D[op.R_COMP, :K]), "q_lower": D[op.R_Q, K], "q_upper": -D[op.R_Q, 0],
+            **bud,
             "u": s[0].copy(), "T": D[op.R_T, :K].copy(), "nu": D[op.R_NU, :K].copy(),
             "y": D[op.R_Y, :K] + H_lock, "p_c": D[op.R_PC, :K].copy(), "N_f": D[op.R_NF, :K].copy(),
             "sigma_yy": sc[op.S_N] + eq.P[op.GRAV] * (np.arange(K) + 0.5) * dm,
@@ -108,8 +153,12 @@ def records(eq, times, states, *, lock_rate: float, extras=None, bins=None) -> d
             "tau_c": D[op.R_TAU, : K + 1] - D[op.R_TAUF, : K + 1], "tau_f": D[op.R_TAUF, : K + 1].copy(), "q": D[op.R_Q, : K + 1].copy(), "dudy": gam.copy(),
             "state_locked": locked.astype(float),
         }
+        if extras is not None:
+            vals["M_locked"] = M_lock
+            vals["mass_defect"] = (M_lay + M_lock) - eq.mat.M_T
         for k, v in vals.items():
-            out[k].append(v)
+            if k in out:
+                out[k].append(v)
     return {k: np.asarray(v, float) for k, v in out.items()}
 
 
@@ -127,11 +176,19 @@ def dataset(eq, times, states, attrs: dict, *, profiles: bool = True, budgets: b
         "m": ("cell", (np.arange(K) + 0.5) * dm, {"units": "kg m-2", "long_name": "mass coordinate (mass above the cell centre)"}),
     }
     data_vars = {}
-    budget_keys = {"P_x", "dPdt", "F_lower", "F_upper", "E_PT", "dEdt", "Q_heat", "Q_diss", "Q_comp", "q_lower", "q_upper"}
-    for k, (unit, name) in SERIES.items():
+    budget_keys = {"P_x", "dPdt", "F_lower", "F_upper", "E_PT", "dEdt", "Q_heat", "Q_diss", "Q_comp", "q_lower",
+                   "q_upper"} | set(LOCKED_SERIES)
+    series = dict(SERIES)
+    if extras is not None:
+        series.update(LOCKED_SERIES)
+        series.update(MASS_SERIES)
+    for k, (unit, name) in series.items():
         if not budgets and k in budget_keys:
             continue
-        data_vars[k] = ("time", rec[k], {"units": unit, "long_name": name})
+        attrs_k = {"units": unit, "long_name": name}
+        if k in BUDGET_COMMENTS and (extras is not None or k in ("dPdt", "dEdt")):
+            attrs_k["comment"] = BUDGET_COMMENTS[k]
+        data_vars[k] = ("time", rec[k], attrs_k)
     for k, (unit, name, dim) in PROFILES.items():
         if not profiles and k not in ("u", "T"):
             continue

@@ -24,7 +24,7 @@ from .solver import BDFSolver, RadauSolver, SolverFailure
 
 
 class SteadyStateTracker(TrackerBase):
-    """Stops the run once S (or N), H and both slips have settled (see :mod:`transient.scene`)."""
+    """Stops the run once S (or N), H, both slips and the PT energy have settled (see :mod:`transient.scene`)."""
 
     def __init__(self, eq: GranularShearPDE, *, interval: float, window: float, tol: float,
                  active: bool = True):
@@ -41,9 +41,15 @@ class SteadyStateTracker(TrackerBase):
         _, D, ok = self.eq.evaluate(field.data, t)
         sc = D[op.R_SCAL]
         uL = self.eq.u_L(t)
-        vals = [-D[op.R_TAU, 0], sc[op.S_N], sc[op.S_H], sc[op.S_UWT], uL - sc[op.S_UWB]]
+        K = field.data.shape[1]
+        # E_PT ∝ Σ T_j: a slow, friction-dominated flow (u_L = 1e-3 m/s) holds S and H fixed
+        # to 1e-7 while its temperature still relaxes, so T must have settled too
+        E = float(np.sum(D[op.R_T, :K]))
+        vals = [-D[op.R_TAU, 0], sc[op.S_N], sc[op.S_H], sc[op.S_UWT], uL - sc[op.S_UWB], E]
+        scale_list = [None, None, None, max(uL, 1e-12), max(uL, 1e-12), max(E, 1e-300)]
         if getattr(self.eq, "n_extra", 0):
             vals.append(self.eq.M_s)  # the interface must have stopped moving too
+            scale_list.append(self.eq.mat.M_T)
         q = np.array(vals)
         self.last = (t, field.data.copy())
         self.hist.append((t, q))
@@ -52,7 +58,7 @@ class SteadyStateTracker(TrackerBase):
         # a driving that still changes cannot be steady
         if t < float(self.eq.breakpoints()[-1]):
             return
-        scale = np.array([abs(q[0]), abs(q[1]), q[2], max(uL, 1e-12), max(uL, 1e-12), self.eq.mat.M_T][: q.size])
+        scale = np.array([abs(q[0]), abs(q[1]), q[2]] + scale_list[3:])
         old = [h for h in self.hist if h[0] <= t - self.window]
         if not old:
             return
@@ -247,11 +253,22 @@ def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Pat
 
             ds = xr.concat([old[list(ds.data_vars)], ds], dim="time", data_vars="all")
             ds.attrs.update(attrs)
+        if scene.mode == "volume":
+            # N ≥ 0 only: a sample that settles under its own weight below the height H of the
+            # cell (a cold, loose-enough sample) cannot meet the constraint; N then stays at 0
+            # (the operator's lower bound, e^-50 Pa) and the upper plate only grazes it
+            gap = scene.H_target - ds.H
+            ds["gap"] = gap.assign_attrs(units="m", long_name="H_target - H: height of the cell the sample "
+                                         "does not fill (0 while the volume constraint holds)")
+            if float(gap[-1]) > 1e-6 * scene.H_target:
+                ds.attrs["warning"] = (f"the sample does not fill the cell at the end: N = 0 and H is "
+                                       f"{float(gap[-1]):.3g} m below H_target (the upper plate has lost contact; "
+                                       f"a cold sample at this nu_mean settles under its own weight)")
         locked = float(ds.state_locked.values[-1].mean()) if "state_locked" in ds else 0.0
         ds.attrs["locked_fraction_final"] = locked
         if extras is not None:
             ds.attrs["events"] = json.dumps(eq.events[-200:])
-        elif locked > 0:
+        elif locked > 0 and "warning" not in ds.attrs:
             ds.attrs["warning"] = (f"{100 * locked:.0f} % of the cells are locked at the end (shear rate below "
                                    f"{lock_rate:g} 1/s): below the terminus complete shearing has no steady solution")
     elif old is not None:

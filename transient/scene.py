@@ -23,9 +23,9 @@
     [output]     interval = s between stored states (0.05);  profiles = true|false;
                  budgets = true|false
 
-Steady criterion: the run is settled when S (load mode) or N (volume mode), H and both
-wall slips have each changed by less than ``steady_tol`` (relative to |S|, |N|, H and
-u_L) over the last ``steady_window`` seconds, checked every ``check_interval``. Raw
+Steady criterion: the run is settled when S (load mode) or N (volume mode), H, both
+wall slips, the PT energy (3/2) Σ Δm T (and the layer mass M_s) have each changed by less than ``steady_tol`` (relative to |S|, |N|, H,
+u_L, the PT energy and M_T) over the last ``steady_window`` seconds, checked every ``check_interval``. Raw
 rates of change are not used: at the integrator tolerance they are noise.
 """
 

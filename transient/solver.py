@@ -20,6 +20,41 @@ from scipy.integrate import BDF, Radau
 
 from . import operator as op
 
+# Rejected steps and Newton failures: scipy's BDF and Radau retry a step inside step()
+# without reporting it, so the inner Newton solve of each module is wrapped by a counter.
+# Each call is one Newton solve; a non-converged one either refreshes the Jacobian (one
+# jac call follows) or rejects the step, and a converged one whose step is not accepted
+# failed the error test. Hence, per step() call: Newton failures = non-converged solves,
+# rejected steps = (converged − 1 if accepted else converged) + (non-converged − jac calls).
+# If scipy renames the function, the counts are reported as −1 (unknown).
+_NEWTON = {"converged": 0, "failed": 0}
+
+
+def _wrap_newton(module, name):
+    inner = getattr(module, name, None)
+    if inner is None or getattr(inner, "_transient_counting", False):
+        return inner is not None
+
+    def counting(*args, **kwargs):
+        res = inner(*args, **kwargs)
+        _NEWTON["converged" if res[0] else "failed"] += 1
+        return res
+
+    counting._transient_counting = True
+    setattr(module, name, counting)
+    return True
+
+
+def _install_counters() -> bool:
+    try:
+        from scipy.integrate._ivp import bdf as _bdf, radau as _radau
+    except ImportError:  # pragma: no cover - scipy reorganised
+        return False
+    return _wrap_newton(_bdf, "solve_bdf_system") and _wrap_newton(_radau, "solve_collocation_system")
+
+
+_COUNTING = _install_counters()
+
 
 class SolverFailure(RuntimeError):
     """Time integration could not continue; the message names the failing quantity and time."""
@@ -56,9 +91,15 @@ class BDFSolver(SolverBase):
         shape = state.data.shape
         K = shape[1]
         self.info.update(dt=None, steps=0, nfev=0, njev=0, nlu=0, restarts=0, failed_evaluations=0,
-                         stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
+                         rejected_steps=0 if _COUNTING else -1,
+                         newton_failures=0 if _COUNTING else -1, stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
                          atol_lnT=self.atol_lnT, wall_time_steps=0.0)
-        fun, jac = self.pde.ode_functions(K, self.info)
+        fun, jac_pde = self.pde.ode_functions(K, self.info)
+        jac_times = []  # times of the Jacobian evaluations within the current step() call
+
+        def jac(t, y):
+            jac_times.append(t)
+            return jac_pde(t, y)
         n_extra = int(getattr(self.pde, "n_extra", 0))
         atol = np.concatenate([np.full(K, self.atol_u), np.full(K, self.atol_lnT)]
                               + ([np.atleast_1d(self.pde.extra_atol())] if n_extra else []))
@@ -93,7 +134,19 @@ class BDFSolver(SolverBase):
                     first[0] = ode.step_size if ode.step_size else first[0]
                     start(ode.t, ode.y.copy())
                     ode = self._ode
+                n_conv, n_fail = _NEWTON["converged"], _NEWTON["failed"]
+                t_before = ode.t
+                jac_times.clear()
                 msg = ode.step()
+                if _COUNTING:
+                    conv = _NEWTON["converged"] - n_conv
+                    fail = _NEWTON["failed"] - n_fail
+                    accepted = 1 if ode.t != t_before else 0
+                    # Radau also re-evaluates J at the new point after accepting a step;
+                    # only the evaluations after a Newton failure are refreshes
+                    refresh = sum(1 for tj in jac_times if tj != ode.t or self.method == "BDF")
+                    self.info["newton_failures"] += fail
+                    self.info["rejected_steps"] += max(conv - accepted, 0) + max(fail - refresh, 0)
                 if ode.status == "failed" or not np.all(np.isfinite(ode.y)):
                     self._diagnose(ode, K, msg)
                 self.info["steps"] += 1

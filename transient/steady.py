@@ -9,6 +9,20 @@ Sharing the operator is deliberate: the cross-check then isolates the time integ
 the steady-state detection and the yield dynamics, while the discretisation itself is
 checked by the analytic limit, grid convergence and the paper's numbers.
 
+At constant volume the load N is one more unknown, s = ln N, with one more equation, the
+height H(ln T, N) = Σ Δm/(ρ_p ν_j) = H_target, and the rates are those of the load-mode
+operator at that N. The operator's own volume mode has the same zeros: its temperature
+rates are a_j + b_j Ṅ (a_j the load-mode rate, b_j the compression coupling) with
+Ṅ = Σ ω_j ρ_p f1_j a_j / Σ ω_j (1 − ρ_p f1_j b_j) from dH/dt = 0, ω_j = 1/(ν_j² ∂σ/∂ν) > 0;
+if all of them vanish then Ṅ Σ ω_j = 0, so Ṅ = 0 and every a_j = 0, and conversely; the
+momentum rates are the same function of (u, ln T, N) in both modes, and its N is the root
+of the same height equation. The Newton matrix is the load-mode banded one bordered by
+the column ∂F/∂s and the row ∂H/∂(ln T, s), solved with one banded factorisation, two
+right-hand sides and a scalar Schur complement: O(K) work per iteration instead of the
+2K evaluations and O(K³) LU of a dense finite-difference Jacobian (the former volume
+mode; timings in the README). After every step s is re-solved from the height, so each
+iterate holds H = H_target exactly (see :func:`_solve`).
+
 ``points`` is the number of cells (finite volumes of equal mass); quantities are SI.
 """
 
@@ -18,12 +32,12 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import solve_banded, lu_factor, lu_solve
+from scipy.linalg import solve_banded
 from scipy.optimize import brentq
 
 from . import operator as op
-from .closures import f1, f2, f5, Nf
-from .jacobian import block_jacobian, block_to_banded, dense_jacobian
+from .closures import f1, f1_s, f2, f5, Nf
+from .jacobian import block_jacobian
 from .model import STEADY_PHYSICS, Physics, param_vector
 from .params import Material
 
@@ -105,8 +119,98 @@ def analytic_limit(mat: Material, u_L: float, *, N: float | None = None, H: floa
 # ----------------------------------------------------------------------------------
 # Newton / pseudo-transient continuation on the discrete steady equations
 
+@op.jit
+def _height_row(D, dm, N, P, c):
+    """Height H = Σ Δm/(ρ_p ν_j) (m) of the state last evaluated into D, its derivatives
+    c[2j+1] = ∂H/∂ln T_j (m; c[2j] = ∂H/∂u_j = 0, interleaved like the banded unknowns),
+    returned with ∂H/∂ln N (m). ν_j solves p_c(ν, T_j) + N_f(ν) = N + g m_j, so
+    ∂ν/∂ln T = −ρ_p f1 T/σ_ν and ∂ν/∂ln N = N/σ_ν with σ_ν = ∂(p_c + N_f)/∂ν; exact, so
+    the bordered Newton keeps its quadratic convergence in the height constraint."""
+    K = c.size // 2
+    rho = P[op.RHO]
+    H = 0.0
+    dHs = 0.0
+    for j in range(K):
+        nu = D[op.R_NU, j]
+        T = D[op.R_T, j]
+        sig_nu = op.dsigma_dnu(nu, T, P)
+        dH_dnu = -dm / (rho * nu * nu)
+        H += dm / (rho * nu)
+        c[2 * j] = 0.0
+        c[2 * j + 1] = dH_dnu * (-rho * f1_s(nu, P[op.ETA], P[op.NU0]) * T / sig_nu)
+        dHs += dH_dnu * N / sig_nu
+    return H, dHs
+
+
+@op.jit
+def _height_lnN(w, dm, s, P, H_target):
+    """(ln N, ok): the load N (Pa) at which the cells of temperatures T = exp(w) (m²/s²)
+    fill the height H_target (m), H = Σ Δm/(ρ_p ν_j) with ν_j from the normal-stress
+    balance at σ_j = N + g (j + ½) Δm. Newton on ln N from s inside a bisection bracket
+    (H falls strictly with N); ok is False if it did not converge in 100 steps.
+
+    The operator's volume mode solves the same equation, but where its Newton step is
+    exactly zero (started at the root, as here near convergence) it bisects [e⁻⁵⁰, e⁵⁰] Pa
+    and converges again: measured 0.59 ms at 41 cells against 0.05 ms for this one."""
+    K = w.size
+    rho = P[op.RHO]
+    g = P[op.GRAV]
+    lo = -50.0
+    hi = 50.0
+    for it in range(100):
+        N = math.exp(s)
+        H = 0.0
+        dH = 0.0
+        for j in range(K):
+            T = math.exp(w[j])
+            nu = op.solve_nu(N + g * (j + 0.5) * dm, T, P)
+            H += dm / (rho * nu)
+            dH -= dm / (rho * nu * nu) * N / op.dsigma_dnu(nu, T, P)
+        F = H - H_target
+        if abs(F) <= 4e-16 * H_target:
+            return s, True
+        if F > 0.0:
+            lo = s  # too high: more load needed
+        else:
+            hi = s
+        snew = s - F / dH if dH < 0.0 else 0.5 * (lo + hi)
+        if not (lo < snew < hi):
+            snew = 0.5 * (lo + hi)
+        if abs(snew - s) < 1e-14 * max(1.0, abs(s)):
+            return snew, True
+        s = snew
+    return s, False
+
+
+@op.jit
+def _banded_newton_matrix(J, inv_dt):
+    """inv_dt·I − J (inv_dt in 1/s) in LAPACK banded storage (l = u = 3) of the interleaved
+    unknowns [u0, w0, u1, w1, …]; the same matrix as −block_to_banded(J) + inv_dt on the
+    diagonal, without its Python-level index arithmetic (≈ 0.1 ms per call at 41 cells)."""
+    K = J.shape[2]
+    ab = np.zeros((7, 2 * K))
+    for vi in range(2):
+        for vj in range(2):
+            for i in range(K):
+                for k in range(3):
+                    j = i + k - 1
+                    if 0 <= j < K:
+                        r = 2 * i + vi
+                        c = 2 * j + vj
+                        ab[3 + r - c, c] = -J[vi, vj, i, k]
+    for c in range(2 * K):
+        ab[3, c] += inv_dt
+    return ab
+
+
 class _Problem:
-    """The discrete steady equations for one configuration (mass M in K cells)."""
+    """The discrete steady equations for one configuration (mass M in K cells).
+
+    Load mode: unknowns (u, ln T) per cell at the load N (Pa). Volume mode (H_target, m,
+    given): one more unknown s = ln N and the equation H = H_target; ``N`` is then only the
+    first guess (:func:`solve_layer` puts the solved load in it for the result). In both modes the operator
+    is evaluated in its load mode (``P``) at the current N: at a steady state the two modes
+    have the same discrete equations (module docstring)."""
 
     def __init__(self, mat, physics, K, M, N, u_L, bottom, volume, H_target):
         self.mat = mat
@@ -116,68 +220,122 @@ class _Problem:
         self.N = N
         self.u_L = u_L
         self.volume = volume
-        self.P = param_vector(mat, physics, bottom=bottom, volume=volume, H_target=H_target or 0.0)
-        if volume:
-            self.P[op.N_LAST] = N if N else 0.0
+        self.H_target = H_target
+        self.P = param_vector(mat, physics, bottom=bottom)
         self.D = op.new_diag(K)
         self.uscale = max(u_L, 1e-3)
 
     def F(self, u, w):
+        """Rates (du, dw) at the load self.N and the operator's success flag."""
         du = np.empty(self.K)
         dw = np.empty(self.K)
         ok = op.evaluate(u, w, self.dm, self.N, 0.0, self.u_L, 0.0, self.P, du, dw, self.D)
         return du, dw, ok
 
-    def step(self, u, w, inv_dt):
-        """Newton (inv_dt = 0) or implicit-Euler (inv_dt > 0) correction (δu, δw), and F."""
+    def F_at(self, u, w, s):
+        """Rates (du, dw) and success flag at the load N = exp(s) Pa (volume mode's unknown)."""
+        du = np.empty(self.K)
+        dw = np.empty(self.K)
+        ok = op.evaluate(u, w, self.dm, math.exp(s), 0.0, self.u_L, 0.0, self.P, du, dw, self.D)
+        return du, dw, ok
+
+    def project(self, w, s):
+        """(ln N, ok): the ln N that holds H = H_target at the temperatures exp(w), from s."""
+        return _height_lnN(w, self.dm, s, self.P, self.H_target)
+
+    def step(self, u, w, inv_dt, s=None):
+        """Newton (inv_dt = 0, 1/s) or linearly implicit Euler (inv_dt > 0) correction and F.
+
+        Load mode: returns ((δu, δw), F). Volume mode (s = ln N given): ((δu, δw, δs), F)
+        from the bordered system
+
+            [inv_dt − J   −∂F/∂s ] [δx]   [ F            ]
+            [ ∂H/∂x        ∂H/∂s ] [δs] = [ H_target − H ]
+
+        with x = (u, ln T) interleaved. The height row gets no inv_dt: under pseudo-transient
+        continuation it stays an algebraic constraint, re-linearised at every step, as in the
+        transient constant-volume cell where N follows from the held height at every instant.
+        (The pseudo-time path differs from the operator's volume-mode ODE, which also carries
+        the compression term of dN/dt in the energy rates; the end point is the same zero.)
+        """
         K = self.K
-        if self.volume:
-            J, F = dense_jacobian(u, w, self.dm, self.N, 0.0, self.u_L, 0.0, self.P, self.D, self.uscale)
-            A = inv_dt * np.eye(2 * K) - J
-            if not np.all(np.isfinite(A)):
-                return None, F
-            try:
-                x = lu_solve(lu_factor(A), np.concatenate([F[0], F[1]]))
-            except (ValueError, np.linalg.LinAlgError):
-                return None, F
-            return (x[:K], x[K:]), F
-        J, F = block_jacobian(u, w, self.dm, self.N, 0.0, self.u_L, 0.0, self.P, self.D, self.uscale)
-        ab = -block_to_banded(J)
-        ab[3] += inv_dt
+        N = self.N if s is None else math.exp(s)
+        J, F = block_jacobian(u, w, self.dm, N, 0.0, self.u_L, 0.0, self.P, self.D, self.uscale)
+        ab = _banded_newton_matrix(J, inv_dt)
         if not np.all(np.isfinite(ab)):
             return None, F
-        rhs = np.empty(2 * K)
-        rhs[0::2] = F[0]
-        rhs[1::2] = F[1]
+        rhs = np.empty((2 * K, 2 if s is not None else 1))
+        rhs[0::2, 0] = F[0]
+        rhs[1::2, 0] = F[1]
+        if s is not None:
+            # height row from the base state (D holds it after block_jacobian), before the
+            # extra evaluation below overwrites D
+            c = np.empty(2 * K)
+            H, dHs = _height_row(self.D, self.dm, N, self.P, c)
+            # the border column ∂F/∂s by a one-sided difference (same step as the ln T
+            # columns of block_jacobian)
+            h = 1e-7
+            dup, dwp, _ = self.F_at(u, w, s + h)
+            rhs[0::2, 1] = (dup - F[0]) / h
+            rhs[1::2, 1] = (dwp - F[1]) / h
+        if not np.all(np.isfinite(rhs)):
+            return None, F
         try:
-            x = solve_banded((3, 3), ab, rhs, check_finite=False)
+            y = solve_banded((3, 3), ab, rhs, check_finite=False)
         except (ValueError, np.linalg.LinAlgError):
             return None, F
-        return (x[0::2], x[1::2]), F
+        if s is None:
+            x = y[:, 0]
+            return (x[0::2], x[1::2]), F
+        # δx = y1 + y2 δs, and the height row fixes δs (scalar Schur complement)
+        y1, y2 = y[:, 0], y[:, 1]
+        den = dHs + c @ y2
+        ds = (self.H_target - H - c @ y1) / den if den != 0.0 else math.nan
+        if not math.isfinite(ds):
+            return None, F
+        x = y1 + ds * y2
+        return (x[0::2], x[1::2], ds), F
 
-    def norm(self, du, dw):
-        return max(np.max(np.abs(du)) / self.uscale, np.max(np.abs(dw)))
+    def norm(self, du, dw, ds=0.0):
+        return max(np.max(np.abs(du)) / self.uscale, np.max(np.abs(dw)), abs(ds))
 
 
-def _solve(prob: _Problem, u, w, tol=1e-11, maxit=60):
-    """Damped Newton; on failure pseudo-transient continuation from the same guess."""
-    u0, w0 = u.copy(), w.copy()
+def _solve(prob: _Problem, u, w, tol=1e-11, maxit=60, s=None):
+    """Damped Newton; on failure pseudo-transient continuation from the same guess.
+
+    s = ln N (volume mode, the extra unknown) or None (load mode). Returns
+    (u, w, s, converged, iterations). In volume mode s is eliminated nonlinearly: after
+    every step it is re-solved from the height at the new temperatures (started from the
+    bordered system's linear prediction), so every iterate holds H = H_target and the
+    iteration is Newton on the reduced equations F(x, s(x)) = 0, like the dense-Jacobian
+    iteration it replaces. Without this a guess far from the solution (u_L near the
+    terminus, ν̄ = 0.5) can pull ln N far from the constraint and Newton wanders (measured:
+    no convergence in 60 iterations for glass at ν̄ = 0.5, u_L = 0.6 m/s, 41 cells, against
+    17 iterations with it); the bordered row still supplies the exact ds/dx to the step."""
+    vol = s is not None
+    u0, w0, s0 = u.copy(), w.copy(), s
     it_total = 0
+    hok = True  # the last height solve converged (volume mode)
+    if vol:
+        s, hok = prob.project(w, s)
     # pure Newton with step-size control on the natural norm
     ok = False
     prev_nrm = math.inf
     for it in range(maxit):
         it_total += 1
-        st, F = prob.step(u, w, 0.0)
+        st, F = prob.step(u, w, 0.0, s)
         if st is None:
             break
-        du, dw = st
-        nrm = prob.norm(du, dw)
+        du, dw = st[0], st[1]
+        ds = st[2] if vol else 0.0
+        nrm = prob.norm(du, dw, ds)
         if not math.isfinite(nrm):
             break
         lam = min(1.0, 3.0 / max(np.max(np.abs(dw)), 1e-300))
         u = u + lam * du
         w = w + lam * dw
+        if vol:
+            s, hok = prob.project(w, s + lam * ds)
         if nrm * lam < tol and lam == 1.0:
             ok = True
             break
@@ -187,38 +345,47 @@ def _solve(prob: _Problem, u, w, tol=1e-11, maxit=60):
             ok = True
             break
         prev_nrm = nrm if lam == 1.0 else math.inf
-    if ok:
-        _, _, eok = prob.F(u, w)
+    if ok and hok:
+        _, _, eok = prob.F_at(u, w, s) if vol else prob.F(u, w)
         if eok:
-            return u, w, True, it_total
+            return u, w, s, True, it_total
     # pseudo-transient continuation (implicit Euler with a growing step) from the guess
-    u, w = u0.copy(), w0.copy()
+    u, w, s = u0.copy(), w0.copy(), s0
+    if vol:
+        s, _ = prob.project(w, s)  # a failure here shows up in the first step's check
     inv_dt = 1e3
     for it in range(2000):
         it_total += 1
-        st, F = prob.step(u, w, inv_dt)
+        st, F = prob.step(u, w, inv_dt, s)
         if st is None or not (np.all(np.isfinite(st[0])) and np.all(np.isfinite(st[1]))):
             inv_dt *= 10.0
             if inv_dt > 1e14:
                 break
             continue
-        du, dw = st
+        du, dw = st[0], st[1]
+        ds = st[2] if vol else 0.0
         if np.max(np.abs(dw)) > 1.0:
             inv_dt *= 4.0
             continue
         un, wn = u + du, w + dw
-        _, _, eok = prob.F(un, wn)
+        if vol:
+            sn, hok = prob.project(wn, s + ds)
+            eok = hok and prob.F_at(un, wn, sn)[2]
+        else:
+            _, _, eok = prob.F(un, wn)
         if not eok:
             inv_dt *= 4.0
             continue
         u, w = un, wn
-        nrm = prob.norm(du, dw)
+        if vol:
+            s = sn
+        nrm = prob.norm(du, dw, ds)
         inv_dt = inv_dt / 3.0
         if inv_dt < 1e-12:
             inv_dt = 0.0
         if inv_dt == 0.0 and nrm < tol:
-            return u, w, True, it_total
-    return u, w, False, it_total
+            return u, w, s, True, it_total
+    return u, w, s, False, it_total
 
 
 def _guess(mat: Material, physics: Physics, K: int, M: float, N: float, u_L: float, H: float | None):
@@ -295,7 +462,12 @@ def solve_layer(mat: Material, u_L: float, *, M: float, N: float | None = None, 
         w = guess.w.copy()
     else:
         u, w = _guess(mat, physics, K, M, Nguess, u_L, H)
-    u, w, ok, its = _solve(prob, u, w)
+    s = math.log(Nguess) if volume else None
+    u, w, s, ok, its = _solve(prob, u, w, s=s)
+    if volume:
+        # the reported state is the operator at the solved load: N was re-solved from the
+        # height at the final temperatures, so H = H_target to round-off
+        prob.N = math.exp(s)
     res = _result(prob, u, w, ok, its, mat)
     if raise_on_failure and not res.converged:
         raise NoSolution("the steady Newton iteration did not converge")

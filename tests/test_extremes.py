@@ -1,0 +1,89 @@
+"""Stiff and extreme cases (protocols/extremes.py): one test per case.
+
+Each case of the protocol's table is run here as it is there (its scene through
+``run_scene``, BDF at rtol 1e-6, 32 cells, 24 in a shear layer over a locked layer) and
+must settle: status ``steady``, no NaN in the file, S and H within 1e-5 of the steady
+solver on the same grid with the same regularisation, momentum and PT-energy budgets
+closed to 1e-5 of their largest term (see extremes.BUDGET_TOL); with a locked layer the settled stress must not
+exceed the strength of the material below the layer. The stepper's statistics (steps,
+rejected steps, Newton failures) are recorded in the file and checked to be counted.
+A case that cannot be solved must instead stop with a diagnostic and leave a marked file;
+that path is tested with a case made to fail on purpose.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from transient import output
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "protocols"))
+import extremes  # noqa: E402
+
+CAP = 240.0  # s of wall time per case: generous for a 2-core CI machine, the cases take 1–10 s
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", extremes.CASES, ids=[c.slug for c in extremes.CASES])
+def test_case_settles_on_the_steady_solution(case, tmp_path):
+    row = extremes.run_case(case, cap=CAP, out=tmp_path)
+    assert case.expect == "settled"
+    assert row["outcome"] == "settled", row
+    assert row["finite"]
+    assert row["rel_S"] < extremes.SETTLE_TOL and row["rel_H"] < extremes.SETTLE_TOL
+    assert row["budget_P"] < extremes.BUDGET_TOL and row["budget_E"] < extremes.BUDGET_TOL
+    ds = output.read(row["file"])
+    assert ds.attrs["status"] == "steady"
+    stats = json.loads(ds.attrs["solver_stats"])
+    # the counters are live: every start-up from rest rejects some steps on its way
+    assert stats["steps"] > 10 and stats["rejected_steps"] >= 0 and stats["newton_failures"] >= 0
+    assert stats["rejected_steps"] < stats["steps"] + stats["newton_failures"] + 1
+    if case.prep != "none":
+        assert np.all(np.isfinite(ds.M_s.values))
+        assert 0.0 <= float(ds.M_s[-1]) <= case_material(case).M_T
+
+
+def case_material(case):
+    return extremes.case_scene(case, 8).material
+
+
+def test_a_case_that_cannot_be_solved_stops_with_a_diagnostic_and_a_marked_file(tmp_path):
+    """A wall-time cap of 0.5 s on the 64-cell thick sample: the run is cut short and its
+    file is marked ``interrupted`` with everything computed so far, no NaN. (A forced solver
+    failure and its diagnostic are tested in tests/test_transient.py.)"""
+    case = next(c for c in extremes.CASES if c.name.startswith("thick"))
+    row = extremes.run_case(case, cap=0.5, out=tmp_path)
+    assert row["outcome"] == "capped"
+    ds = output.read(row["file"])
+    assert ds.attrs["status"] == "interrupted"
+    assert ds.sizes["time"] >= 1
+    for v in ds.data_vars.values():
+        assert np.all(np.isfinite(v.values)), v.name
+    assert not any(p.name.endswith(".part") for p in Path(row["file"]).parent.iterdir())
+
+
+def test_newton_counters_see_the_rejected_attempts_of_a_step():
+    """The counters wrap scipy's Newton solve (transient.solver): in one BDF step() call,
+    converged solves − 1 = attempts rejected by the error test. A first step of 0.5 on
+    y' = −y at rtol 1e-8 must be cut several times; a first step of 1e-8 passes at once."""
+    from scipy.integrate import BDF
+
+    from transient import solver as tsolver
+
+    assert tsolver._COUNTING
+
+    def first_call(h0):
+        ode = BDF(lambda t, y: -y, 0.0, np.array([1.0]), 10.0, first_step=h0, rtol=1e-8, atol=1e-12)
+        n0 = dict(tsolver._NEWTON)
+        ode.step()
+        return tsolver._NEWTON["converged"] - n0["converged"] - 1, tsolver._NEWTON["failed"] - n0["failed"]
+
+    rejected, failed = first_call(0.5)
+    assert rejected >= 2 and failed >= 0
+    assert first_call(1e-8) == (0, 0)
