@@ -490,6 +490,13 @@ def _advance(ctx: _Ctx, u_L: float, state: dict, branch: str) -> dict:
     yielded = redeposited = False
     if u_L <= 0:
         raise ValueError(f"u_L = {u_L} m/s: the quasi-static history needs u_L > 0")
+    if branch == "up" and 0.0 < state["M"] < _THIN_A * MT:
+        # a layer that has only just yielded (thinner than _THIN_A M_T, e.g. glass at 150 Pa
+        # yields at 0.108 m/s with 6e-5 M_T) is below the range where the steady Newton
+        # iteration converges from a continuation start; it is re-found at the next speed
+        # from the thin-layer limit, which is the same rule (the crossing, never decreasing)
+        # because near the onset the crossing grows with u_L
+        state["M"], state["r"] = 0.0, None
     if state["M"] <= 0.0:
         S0, ra = ctx.thin(u_L, state["thin"])
         state["thin"] = ra
