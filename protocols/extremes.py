@@ -6,7 +6,8 @@ Start-ups in load mode (MODEL.md §3, §8) from the default (glass, N = 1000 Pa,
 from rest to 1.2 m/s in 0.2 s, T = 1e-8 m²/s² at rest, 32 cells) with one thing pushed to
 an extreme per case: the frictional exponent n = 40 (the default) and 80; loads 1e2 … 1e5 Pa
 (ν within 1e-3 of ν0 = 0.65 at 1e5 Pa); plate speeds 1e-3 … 20 m/s; e_p = 0.5 … 0.99 with
-e_w = 1; specularity φ' = 0 and 1; gravity off; a thin (~3 d, M = M_T/2) and a thick
+e_w = 1; specularity φ' = 0 and 1; gravity off (and gravity off with the analytic limit's no-slip, adiabatic walls from a cold bed,
+which stops with a diagnostic); a thin (~3 d, M = M_T/2) and a thick
 (~100 d, M = 100/6 M_T) sample; a jump of u_L from 0 to 5 m/s at t = 0; jumps of N ×10 and
 ÷10 at t = 2 s after the default start-up; the start from rest with T at its floor
 (T_floor); and the Fr/100 preset (glass-fr100).
@@ -111,6 +112,11 @@ CASES = [
     Case("phi' = 0 (smooth walls)", mat={"phi_prime": 0.0}, t_max=60.0),
     Case("phi' = 1", mat={"phi_prime": 1.0}),
     Case("gravity off", phys={"gravity": False}),
+    # the analytic limit's switches from a cold bed: the whole bed yields at once and the shear
+    # front runs into material at T = 1e-8 m²/s² with adiabatic, no-slip walls; the step
+    # collapses (protocols/scenes/analytic_limit.toml starts warmer, T = 1e-5)
+    Case("gravity off, no slip, e_w = 1, cold bed", mat={"e_w": 1.0}, phys={"gravity": False, "wall_slip": False},
+         expect="failed"),
     Case("thin sample (~3 d, M_T/2)", M_factor=0.5),
     Case("thick sample (~100 d, 100/6 M_T)", M_factor=100.0 / 6.0, t_max=600.0, K=64, window=20.0),
     Case("u_L jump 0 -> 5 m/s at t = 0", u=[[0.0, 0.0], [0.0, 5.0]], quick=True),

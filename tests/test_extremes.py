@@ -1,20 +1,22 @@
 """Stiff and extreme cases (protocols/extremes.py): one test per case.
 
 Each case of the protocol's table is run here as it is there (its scene through
-``run_scene``, BDF at rtol 1e-6, 32 cells, 24 in a shear layer over a locked layer) and
-must settle: status ``steady``, no NaN in the file, S and H within 1e-5 of the steady
+``run_scene``, BDF at rtol 1e-6, 32 cells, 24 in a shear layer over a locked layer) and,
+unless it is listed as one that stops (``Case.expect = "failed"``: the analytic limit's
+switches from a cold bed), must settle: status ``steady``, no NaN in the file, S and H within 1e-5 of the steady
 solver on the same grid with the same regularisation, momentum and PT-energy budgets
 closed to 1e-5 of their largest term (see extremes.BUDGET_TOL); with a locked layer the settled stress must not
 exceed the strength of the material below the layer. The stepper's statistics (steps,
 rejected steps, Newton failures) are recorded in the file and checked to be counted.
-A case that cannot be solved must instead stop with a diagnostic and leave a marked file;
-that path is tested with a case made to fail on purpose.
+A case that cannot be solved must instead stop with a diagnostic naming the time and the
+coldest cell and leave a file marked failed, without NaN; a wall-time cap must leave a file
+marked interrupted.
 """
 
 from __future__ import annotations
 
 import json
-import math
+import re
 import sys
 from pathlib import Path
 
@@ -31,8 +33,19 @@ CAP = 240.0  # s of wall time per case: generous for a 2-core CI machine, the ca
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", extremes.CASES, ids=[c.slug for c in extremes.CASES])
-def test_case_settles_on_the_steady_solution(case, tmp_path):
+def test_case_settles_on_the_steady_solution_or_stops_with_a_diagnostic(case, tmp_path):
     row = extremes.run_case(case, cap=CAP, out=tmp_path)
+    if case.expect == "failed":
+        # it must stop cleanly: a diagnostic naming the time, the step and the coldest cell,
+        # and a file marked failed holding the records computed before, never NaN
+        assert row["outcome"] == "failed", row
+        assert re.search(r"failed at t = [0-9.e-]+ s", row["message"]) and "min T" in row["message"], row
+        ds = output.read(row["file"])
+        assert ds.attrs["status"].startswith("failed: ")
+        assert ds.sizes["time"] >= 1
+        for v in ds.data_vars.values():
+            assert np.all(np.isfinite(v.values)), v.name
+        return
     assert case.expect == "settled"
     assert row["outcome"] == "settled", row
     assert row["finite"]
@@ -41,8 +54,9 @@ def test_case_settles_on_the_steady_solution(case, tmp_path):
     ds = output.read(row["file"])
     assert ds.attrs["status"] == "steady"
     stats = json.loads(ds.attrs["solver_stats"])
-    # the counters are live: every start-up from rest rejects some steps on its way
-    assert stats["steps"] > 10 and stats["rejected_steps"] >= 0 and stats["newton_failures"] >= 0
+    # the counters are live: every start-up from rest rejects some steps on its way (the
+    # table: 7 … 5500 rejected steps, 22 … 7800 Newton failures)
+    assert stats["steps"] > 10 and stats["rejected_steps"] > 0 and stats["newton_failures"] > 0
     assert stats["rejected_steps"] < stats["steps"] + stats["newton_failures"] + 1
     if case.prep != "none":
         assert np.all(np.isfinite(ds.M_s.values))
@@ -53,10 +67,10 @@ def case_material(case):
     return extremes.case_scene(case, 8).material
 
 
-def test_a_case_that_cannot_be_solved_stops_with_a_diagnostic_and_a_marked_file(tmp_path):
+def test_a_capped_case_leaves_a_marked_file_with_what_it_computed(tmp_path):
     """A wall-time cap of 0.5 s on the 64-cell thick sample: the run is cut short and its
-    file is marked ``interrupted`` with everything computed so far, no NaN. (A forced solver
-    failure and its diagnostic are tested in tests/test_transient.py.)"""
+    file is marked ``interrupted`` with everything computed so far, no NaN, no .part file.
+    (The failure path is the "cold bed" case above.)"""
     case = next(c for c in extremes.CASES if c.name.startswith("thick"))
     row = extremes.run_case(case, cap=0.5, out=tmp_path)
     assert row["outcome"] == "capped"

@@ -94,6 +94,27 @@ def test_settled_state_does_not_depend_on_the_interface_rate_constant(tmp_path):
 
 
 @pytest.mark.slow
+def test_redeposited_state_does_not_depend_on_the_interface_rate_constant():
+    """1000 Pa: a layer grown at 2 m/s, then u_L lowered to 0.1 m/s (10 s ramps): the
+    redeposited layer settles where the bottom stress meets the sliding friction, for a rate
+    constant t_i of 0.01 s and 0.003 s alike, on the curve's end of the steady solver
+    (measured: 0.24514 M_T for both, 5e-10 apart; curve end 0.24566 M_T, −0.2 %, the
+    wall smoothing eps_slip)."""
+    from transient.model import Physics
+
+    end = partial.curve_end(GLASS, 1000.0, 0.1, points=K)
+    got = []
+    for ti in (0.01, 0.003):
+        res = run_staircase(GLASS, uL_levels=[2.0, 0.1], N_levels=[1000.0] * 2, points=K, ramp=10.0,
+                            physics=Physics(yield_time=ti))
+        assert all(lev.settled for lev in res.levels)
+        got.append(res.levels[-1].M_s)
+        assert got[-1] < 0.9 * res.levels[0].M_s  # it did redeposit
+        assert rel(got[-1], end) < 0.01
+    assert rel(got[0], got[1]) < 1e-6
+
+
+@pytest.mark.slow
 def test_loose_sample_compacts_before_it_shears(tmp_path):
     """Loose packing: H falls as S rises, before sustained shear at the top; the compacted
     locked material is denser than the loose packing, and shear starts only once S reaches

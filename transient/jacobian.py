@@ -17,16 +17,20 @@ jit = nb.njit(cache=True, error_model="numpy")
 
 
 @jit
-def du_step(uj, uscale, dm, nuj, P):
+def du_step(u, j, uscale, dm, nuj, P):
     """Difference step for u_j (m/s): 1e-8 of the velocity scale, but at most 1e-3 of the
-    velocity difference over which the smoothed Coulomb laws turn (ε_shear Δy_j in the bulk,
-    ε_slip at a wall). Near rest or in block sliding the cells differ by only ~ε_shear Δy
-    (a seed layer: ~4e-8 m/s), and a step of 1e-8 u_L would cross the whole tanh: the
-    Jacobian was then 20 % wrong and the implicit stepper's Newton iteration failed."""
-    h = 1e-8 * max(abs(uj), uscale)
+    velocity difference over which the smoothed Coulomb laws turn: ε_shear Δy_j in the
+    bulk, and ε_slip for the two cells next to the walls. Near rest or in block sliding the
+    cells of a seed layer differ by only ~ε_shear Δy (4e-8 m/s), and a step of 1e-8 u_L
+    crossed the whole tanh: the Jacobian was then 20 % wrong and a locked-layer start-up
+    made no progress. The ε_slip cap is kept to the wall cells: on every cell it made the
+    Jacobian of a settled flow so noisy that BDF at rtol 1e-10 stalled. u: cell
+    velocities (m/s), j: the cell, dm: cell mass (kg/m²), nuj: its solids fraction."""
+    K = u.size
+    h = 1e-8 * max(abs(u[j]), uscale)
     if P[EPS_G] > 0.0:
         h = min(h, 1e-3 * P[EPS_G] * dm / (P[RHO] * nuj))
-    if P[EPS_U] > 0.0:
+    if P[EPS_U] > 0.0 and (j == 0 or j == K - 1):
         h = min(h, 1e-3 * P[EPS_U])
     return h
 
@@ -47,7 +51,7 @@ def block_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
             hs = np.zeros(K)
             for j in range(r, K, 3):
                 if v == 0:
-                    h = du_step(u[j], uscale, dm, nub[j], P)
+                    h = du_step(u, j, uscale, dm, nub[j], P)
                     up[j] = u[j] + h
                     hs[j] = up[j] - u[j]
                 else:
@@ -81,7 +85,7 @@ def dense_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
     for v in range(2):
         for j in range(K):
             if v == 0:
-                h = du_step(u[j], uscale, dm, nub[j], P)
+                h = du_step(u, j, uscale, dm, nub[j], P)
                 up[j] = u[j] + h
                 hh = up[j] - u[j]
             else:

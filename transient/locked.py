@@ -228,7 +228,7 @@ def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, 
     nub = D[op.R_NU, :K].copy()
     for j in range(n):
         if j < K:
-            h = du_step(y[j], uscale, y[2 * K] / K, nub[j], P)
+            h = du_step(y[:K], j, uscale, y[2 * K] / K, nub[j], P)
         elif j < 2 * K:
             h = 1e-8 * max(abs(y[j]), 1.0)
         else:
