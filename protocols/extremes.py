@@ -13,7 +13,8 @@ which stops with a diagnostic); a thin (~3 d, M = M_T/2) and a thick
 (T_floor); and the Fr/100 preset (glass-fr100).
 
 And with a locked layer (transient.locked: overconsolidated glass, ν1 = 0.58, 24 cells in
-the shear layer): a u_L jump 0 → 5 m/s at t = 0; n = 80 at 1000 Pa; N ×10 (160 → 1600 Pa)
+the shear layer): a u_L jump 0 → 5 m/s at t = 0; a ramp to 1 m/s in 0.2 s (block sliding
+through the seed layer first); n = 80 at 1000 Pa; N ×10 (160 → 1600 Pa)
 and ÷10 (1000 → 100 Pa) after the layer has formed; a loose packing (ν = 0.50) under 1e4 Pa.
 
 Each case is a scene (transient.scene) run by ``transient.run.run_scene`` to steady state,
@@ -127,6 +128,7 @@ CASES = [
     # with a locked layer (overconsolidated unless stated)
     Case("locked: u_L jump 0 -> 5 m/s", prep="overconsolidated", N=160.0, u=[[0.0, 0.0], [0.0, 5.0]],
          quick=True),
+    Case("locked: u_L ramp 0 -> 1 m/s in 0.2 s", prep="overconsolidated", N=160.0, u=[[0.0, 0.0], [0.2, 1.0]]),
     Case("locked: n = 80, 1000 Pa", prep="overconsolidated", mat={"n": 80.0}, u=[[0.0, 0.0], [2.0, 1.0]]),
     Case("locked: N x10 (160 -> 1600 Pa)", prep="overconsolidated",
          N=[[0.0, 160.0], [4.0, 160.0], [4.0, 1600.0]], u=[[0.0, 0.0], [2.0, 1.0]], quick=True),

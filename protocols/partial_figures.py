@@ -59,6 +59,16 @@ PAPER = {
 H0_OVER_D = 5.31
 
 
+def _finish_fig8(fig, ax, panel: str, N: float, path: Path) -> Path:
+    """Title, legend and file of a panel of figure 8 (N in Pa); returns the path written."""
+    ax.set_title(f"Fig. 8({panel}): glass, N = {N:g} Pa (o: yield, x: curve end)", fontsize=10)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
 def figure8(mat, outdir: Path, points: int, n: int) -> list[Path]:
     N = N_FIG8
     MT, d = mat.M_T, mat.d
@@ -89,13 +99,7 @@ def figure8(mat, outdir: Path, points: int, n: int) -> list[Path]:
     ax.set_xlabel(r"$M_s/M_T$ (mass fraction of the sample in shear)")
     ax.set_ylabel(r"$S/N$")
     ax.set_xlim(0.0, 1.0)
-    ax.set_title(f"Fig. 8(a): glass, N = {N:g} Pa (o: yield, x: curve end)", fontsize=10)
-    ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    p = outdir / "fig8a_partial_S_vs_Ms.png"
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_finish_fig8(fig, ax, "a", N, outdir / "fig8a_partial_S_vs_Ms.png"))
 
     # (b) S/N against Δ/d -------------------------------------------------------------
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
@@ -112,13 +116,7 @@ def figure8(mat, outdir: Path, points: int, n: int) -> list[Path]:
     ax.set_xlabel(r"$\Delta/d$ (shear-layer thickness / particle diameter)")
     ax.set_ylabel(r"$S/N$")
     ax.set_xlim(left=0.0)
-    ax.set_title(f"Fig. 8(b): glass, N = {N:g} Pa (o: yield, x: curve end)", fontsize=10)
-    ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    p = outdir / "fig8b_partial_S_vs_Delta.png"
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_finish_fig8(fig, ax, "b", N, outdir / "fig8b_partial_S_vs_Delta.png"))
     return paths
 
 

@@ -448,25 +448,22 @@ class LockedLayerPDE(PDEBase):
         res.data[:] = out if ok else np.nan
         return res
 
-    def ode_functions(self, K: int, stats: dict):
-        """(fun, jac) of y = [u, ln T, M_s] for the implicit steppers (dense Jacobian)."""
+    def ode_functions(self, K: int):
+        """(fun, jac) of y = [u, ln T, M_s] for the implicit steppers (dense Jacobian); fun
+        returns NaN where the operator failed or M_s left (0, M_T] (counted by the solver)."""
         D = op.new_diag(K)
         uscale = max(float(np.max(np.abs(self.u_L.v))), 1e-3)
 
         def fun(t, y):
-            stats["nfev"] = stats.get("nfev", 0) + 1
             out = np.empty(2 * K + 1)
             if not y[2 * K] > 0:
                 out[:] = np.nan
                 return out
-            ok = _layer_rates(np.ascontiguousarray(y), K, *self._args(t), out, D)
-            if not ok:
-                stats["failed_evaluations"] = stats.get("failed_evaluations", 0) + 1
+            if not _layer_rates(np.ascontiguousarray(y), K, *self._args(t), out, D):
                 out[:] = np.nan
             return out
 
         def jac(t, y):
-            stats["njev"] = stats.get("njev", 0) + 1
             return _layer_jacobian(np.ascontiguousarray(y), K, *self._args(t), D, uscale)
 
         return fun, jac

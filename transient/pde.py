@@ -107,10 +107,10 @@ class GranularShearPDE(PDEBase):
 
     n_extra = 0  # no unknowns besides the fields
 
-    def ode_functions(self, K: int, stats: dict):
+    def ode_functions(self, K: int):
         """(fun, jac) of the flattened ODE y = [u, ln T] for scipy's implicit steppers; fun
         returns NaN where a wall or the volume constraint could not be solved, so the stepper
-        shortens its step instead of accepting garbage."""
+        shortens its step instead of accepting garbage (the solver counts such evaluations)."""
         dm = self.M / K
         D = op.new_diag(K)
         P = self.P.copy()
@@ -119,16 +119,13 @@ class GranularShearPDE(PDEBase):
         N, uL = self.N, self.u_L
 
         def fun(t, y):
-            stats["nfev"] = stats.get("nfev", 0) + 1
             out = np.empty(2 * K)
             ok = op.evaluate(y[:K], y[K:], dm, N(t), N.slope(t), uL(t), 0.0, P, out[:K], out[K:], D)
             if not ok:
-                stats["failed_evaluations"] = stats.get("failed_evaluations", 0) + 1
                 out[:] = np.nan
             return out
 
         def jac(t, y):
-            stats["njev"] = stats.get("njev", 0) + 1
             u = np.ascontiguousarray(y[:K])
             w = np.ascontiguousarray(y[K:])
             args = (u, w, dm, N(t), N.slope(t), uL(t), 0.0, P, D, uscale)

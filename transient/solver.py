@@ -91,13 +91,22 @@ class BDFSolver(SolverBase):
         shape = state.data.shape
         K = shape[1]
         self.info.update(dt=None, steps=0, nfev=0, njev=0, nlu=0, restarts=0, failed_evaluations=0,
-                         rejected_steps=0 if _COUNTING else -1,
-                         newton_failures=0 if _COUNTING else -1, stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
+                         rejected_steps=0 if _COUNTING else -1, newton_failures=0 if _COUNTING else -1,
+                         stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
                          atol_lnT=self.atol_lnT, wall_time_steps=0.0)
-        fun, jac_pde = self.pde.ode_functions(K, self.info)
+        fun_pde, jac_pde = self.pde.ode_functions(K)
         jac_times = []  # times of the Jacobian evaluations within the current step() call
+        info = self.info
+
+        def fun(t, y):
+            info["nfev"] += 1
+            out = fun_pde(t, y)
+            if not np.isfinite(out[0]):  # the PDE marks a failed evaluation with NaN rates
+                info["failed_evaluations"] += 1
+            return out
 
         def jac(t, y):
+            info["njev"] += 1
             jac_times.append(t)
             return jac_pde(t, y)
         n_extra = int(getattr(self.pde, "n_extra", 0))
