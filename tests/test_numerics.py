@@ -205,12 +205,13 @@ def test_momentum_budget_closes_over_time():
 def test_settled_start_up_equals_steady_solver_with_the_same_regularisation():
     """After the start-up (64 cells, 5 s) S and H equal the steady solver's on the same grid
     and with the same regularisation (eps_shear, eps_slip) to the integrator's tolerance:
-    measured 1.1e-10 (rtol 1e-6) and 1.2e-12 (rtol 1e-8) in S. The whole start-up takes
-    ~1 s after warm-up (645–680 steps)."""
+    measured 2.4e-8 (rtol 1e-6, where the last step before t = 5 s is long; 7.5e-11 at
+    10 s) and 1.5e-12 (rtol 1e-8) in S. The whole start-up takes ~1 s after warm-up
+    (727 and 1682 steps)."""
     eq = make_pde()
     Kf = 64
     r = steady.solve_complete(eq.mat, 1.2, N=LOAD, points=Kf, physics=eq.physics)
-    for rtol, tol in ((1e-6, 2e-9), (1e-8, 5e-11)):
+    for rtol, tol in ((1e-6, 1e-7), (1e-8, 5e-11)):
         s = solver(eq, rtol)
         final = Controller(s, t_range=5.0, tracker=[]).run(rest(eq, Kf))
         _, D, ok = eq.evaluate(final.data, 5.0)

@@ -2,9 +2,10 @@
 terminus of complete shearing against the paper's 5.65 √(gd), and the wall-flux pattern
 of figure 6.
 
-Grid convergence uses 11, 21, 41 and 81 cells of equal mass (the cell size halves at each
-step). The observed order from three successive values a, b, c is log2((b − a)/(c − b)),
-and the reference is the Richardson extrapolation c + (c − b)/3 from 41 and 81 cells.
+Grid convergence uses 11, 21, 41, 81 and 161 cells of equal mass (the cell size halves
+at each step). The observed order from three successive values a, b, c is
+log2((b − a)/(c − b)), and the reference is the Richardson extrapolation c + (c − b)/3
+from the two finest grids.
 """
 
 import math
@@ -16,10 +17,11 @@ from transient import closures as cl
 from transient import model, paper_fd, steady
 from transient import operator as op
 from transient.params import material
+from scipy.interpolate import CubicSpline
 
 GLASS = material("glass")
 POLY = material("polystyrene")
-GRIDS = (11, 21, 41, 81)
+GRIDS = (11, 21, 41, 81, 161)
 PAPER_TERMINUS = 5.65  # u_L/√(gd) at ν̄ = 0.522, read off figure 5(a) (paper §3.2)
 
 
@@ -96,9 +98,19 @@ def load_runs():
     return [steady.solve_complete(GLASS, 1.2, N=1000.0, points=K) for K in GRIDS]
 
 
+def check_second_order(p):
+    """Orders observed on 11-21-41, …, 41-81-161 cells. The 11-cell errors are small
+    (S: 5e-5 at constant volume), so the coarsest order is still pre-asymptotic (measured
+    1.49 for S at constant volume, rising 1.75, 1.88): all above 1.4, the finest in
+    (1.8, 2.3), and the sequence rising towards 2 rather than away from it."""
+    assert np.all((p > 1.4) & (p < 2.6)), f"observed orders {p}"
+    assert 1.8 < p[-1] < 2.3, f"observed orders {p}"
+    assert abs(p[-1] - 2.0) <= abs(p[0] - 2.0) + 0.05, f"observed orders {p}"
+
+
 def check_convergence(values, tol11=0.005):
     p = orders(values)
-    assert np.all((p > 1.6) & (p < 2.6)), f"observed orders {p}"
+    check_second_order(p)
     ref = richardson(values)
     err11 = abs(values[0] / ref - 1)
     assert err11 < tol11, f"11-cell error {err11:.3%}"
@@ -222,11 +234,13 @@ def termini():
 def test_terminus_grid_convergence(termini):
     x = [termini[K]["uL_min"] / GLASS.sqrt_gd for K in GRIDS]
     p = orders(x)
-    assert np.all((p > 1.6) & (p < 2.6)), f"observed orders {p}"
+    check_second_order(p)  # measured 1.66, 1.79, 1.93
     # the terminus is a zero of the wall shear rate, so it is more grid sensitive than
-    # S, N, H: measured 11-cell error 1.1 % (S, N, H: < 0.07 %)
+    # S, N, H: measured 11-cell error 0.19 % (S, N, H: < 0.05 %). With the heating and
+    # dissipation integrated over each cell only to second order (trapezoid and midpoint
+    # rules) it was 1.1 %: see test_terminus_cell_integrals_set_the_coarse_grid_error
     err11 = abs(x[0] / richardson(x) - 1)
-    assert 0.005 < err11 < 0.015
+    assert err11 < 0.005, f"11-cell error {err11:.3%}"
     # at the terminus du/dy = 0 at the lower plate and (tan δ = sin φ) the slip vanishes
     r = termini[41]["result"]
     assert abs(r.wall["dudy_bottom"]) < 1e-6 * r.u_L / r.H
@@ -238,12 +252,48 @@ def test_terminus_converged_value_above_paper(termini):
     x = [termini[K]["uL_min"] / GLASS.sqrt_gd for K in GRIDS]
     conv = richardson(x)
     # MODEL.md §7: a converged solution lies about 5 % above the paper's 5.65
-    assert conv == pytest.approx(5.904, abs=0.005)
+    assert conv == pytest.approx(5.9045, abs=0.002)
     assert 0.03 < conv / PAPER_TERMINUS - 1 < 0.07
     # and the load there: friction carries it (N_f(0.522) ≈ 1.9e4 Pa)
     assert termini[81]["N"] == pytest.approx(1.9e4, rel=0.02)
-    # our own 11 cells — the paper's 11 "points" — do not explain 5.65: only 1.1 % low
-    assert x[0] > 5.80
+    # our own 11 cells — the paper's 11 "points" — do not explain 5.65: only 0.19 % low
+    assert x[0] > 5.88
+
+
+@pytest.mark.slow
+def test_terminus_cell_integrals_set_the_coarse_grid_error(termini):
+    """The exact state at the terminus (319 cells, splined in the mass coordinate onto 11)
+    gives the 11-cell operator's collisional heating and dissipation per cell. Both are
+    cell integrals: Simpson's rule for μ_c γ̇² (centre μ_c from the cell's own T and ν)
+    and the fourth-order cell mean of the dissipation. With the trapezoid split of
+    μ_c γ̇² Δy between neighbours and the midpoint dissipation they were 1.1 % of the
+    terminus at 11 cells: the cell at the lower plate, where γ̇ falls linearly to zero,
+    got 50 % too much heat (trapezoid 1/2 against the exact 1/3 of μ a² h³)."""
+    K, R = 11, 29
+    uL = termini[161]["uL_min"]
+    fine = steady.solve_complete(GLASS, uL, nu_mean=0.522, points=K * R)
+    P = model.param_vector(GLASS, model.STEADY_PHYSICS)
+
+    def diag(u, w):
+        n = u.size
+        D = op.new_diag(n)
+        assert op.evaluate(u, w, GLASS.M_T / n, fine.N, 0.0, uL, 0.0, P, np.empty(n), np.empty(n), D)
+        return D
+
+    Df = diag(fine.u, fine.w)
+    m = np.r_[0.0, (np.arange(K * R) + 0.5) / (K * R), 1.0] * GLASS.M_T
+    su = CubicSpline(m, np.r_[fine.wall["u_top"], fine.u, fine.wall["u_bottom"]])
+    sw = CubicSpline(m, np.log(np.r_[fine.wall["T_top"], fine.T, fine.wall["T_bottom"]]))
+    mc = (np.arange(K) + 0.5) / K * GLASS.M_T
+    Dc = diag(su(mc), sw(mc))
+    heat_ex = Df[op.R_HEAT, :K * R].reshape(K, R).sum(axis=1)
+    diss_ex = Df[op.R_DISS, :K * R].reshape(K, R).sum(axis=1)
+    heat = Dc[op.R_HEAT, :K] / heat_ex - 1
+    diss = Dc[op.R_DISS, :K] / diss_ex - 1
+    assert np.max(np.abs(heat[:-2])) < 0.015  # measured 0.0047–0.0118
+    assert abs(heat[-1]) < 0.15  # the cell at the plate: measured −0.075 (trapezoid: +0.5)
+    assert abs(Dc[op.R_HEAT, :K].sum() / heat_ex.sum() - 1) < 0.01
+    assert np.max(np.abs(diss)) < 1e-3  # measured ≤ 4e-4
 
 
 @pytest.fixture(scope="module")

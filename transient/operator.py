@@ -14,7 +14,12 @@ Discrete equations (y upward, faces f = 0 … K, face 0 the upper wall, face K t
 
 with τ = μ_c ∂u/∂y + N_f sin φ s(∂u/∂y), q = −κ ∂T/∂y − ρ_p d T^{3/2} f4 ∂ν/∂y (upward),
 Π_j the collisional work μ_c (∂u/∂y)² integrated over the cell, and ν̇ from the time
-derivative of the normal-stress balance (compression work; see ``energy_factor``).
+derivative of the normal-stress balance (compression work).
+Both source integrals over a cell are taken beyond the midpoint rule: Π_j by Simpson's
+rule on the two faces and the centre, the dissipation as the fourth-order cell mean
+(centre value + Δm² I''/24). Near the terminus of complete shearing γ̇ falls linearly
+to zero at the lower plate, and the trapezoid split of each face's μ_c γ̇² Δy gave the
+cell there 50 % too much heat; the 11-cell terminus was then 1.1 % slow, now 0.19 %.
 
 Interior faces: two-point gradients over the exact centre distance Δy = Δm(1/ν_j + 1/ν_{j+1})/(2ρ_p)
 and face coefficients at the mean of the two cells. Walls: the wall values (u_w, T_w, ν_w)
@@ -386,6 +391,30 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
 
 
 @jit
+def _e_diss(nu, T, P):
+    """Collisional dissipation per unit mass f5 T^{3/2}/(d ν) (W/kg) at (ν, T)."""
+    return f5_s(nu, P[ETA], P[NU0]) * T * math.sqrt(T + P[TFLOOR]) / (P[DIAM] * nu)
+
+
+@jit
+def _cell_dissipation(j, K, nu, T, ewall, P):
+    """Mean dissipation per unit mass over cell j (W/kg), fourth order: the centre value
+    plus Δm² e''/24, with e'' from the neighbouring centres, or from the wall value
+    ewall[0] (top) / ewall[1] (bottom) half a cell away for the cells next to the walls.
+    The midpoint value alone (second order) left 0.1 % of the 11-cell terminus error."""
+    ec = _e_diss(nu[j], T[j], P)
+    if K < 3:
+        return ec
+    if j == 0:
+        e2 = (4.0 / 3.0) * (_e_diss(nu[1], T[1], P) - 3.0 * ec + 2.0 * ewall[0])
+    elif j == K - 1:
+        e2 = (4.0 / 3.0) * (_e_diss(nu[K - 2], T[K - 2], P) - 3.0 * ec + 2.0 * ewall[1])
+    else:
+        e2 = _e_diss(nu[j - 1], T[j - 1], P) - 2.0 * ec + _e_diss(nu[j + 1], T[j + 1], P)
+    return ec + e2 / 24.0
+
+
+@jit
 def add_remap(u, T, dm, Mdot, Ub, Tin, du, dw):
     """Add the remap through the moving faces of a layer whose mass changes at Mdot
     (kg m⁻² s⁻¹) to the rates du (m/s²) and dw = d(ln T)/dt (1/s); see :func:`evaluate`.
@@ -491,8 +520,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     q = D[R_Q]
     heat = D[R_HEAT]
     gam = D[R_GAMMA]
-    for j in range(K):
-        heat[j] = 0.0
+    pf = np.empty(K + 1)  # collisional power density μ_c (∂u/∂y)² at the faces (W/m³)
     # interior faces
     for f in range(1, K):
         a = f - 1
@@ -510,11 +538,10 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         if P[SW_GRADNU] > 0.5:
             qq -= rho * d * Tfc * sT * f4_s(nfc, eta, nu0) * (nu[a] - nu[b]) / dy
         q[f] = qq
-        pw = 0.5 * mu * gm * gm * dy
-        heat[a] += pw
-        heat[b] += pw
+        pf[f] = mu * gm * gm
     # walls
     res = np.empty(12)
+    ediss = np.empty(2)
     c1 = np.empty(3)
     c2 = np.empty(3)
     S = D[R_SCAL]
@@ -537,12 +564,24 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         tau[fidx] = res[2]
         D[R_TAUF, fidx] = res[11]
         q[fidx] = res[3]
-        heat[i1] += res[5]
+        pf[fidx] = res[5] / y1
+        # dissipation per unit mass at the wall (W/kg), for the cell integral below
+        ediss[0 if top else 1] = f5_s(res[4], eta, nu0) * Tw * math.sqrt(Tw + Tf) / (d * res[4])
         gam[fidx] = res[8]
         if top:
             S[S_UWT], S[S_TWT], S[S_NUWT], S[S_DT], S[S_WT] = uw, Tw, res[4], res[6], res[7]
         else:
             S[S_UWB], S[S_TWB], S[S_NUWB], S[S_DB], S[S_WB] = uw, Tw, res[4], res[6], res[7]
+    for j in range(K):
+        # ∫ μ_c γ̇² dy over the cell by Simpson's rule on the two faces and the centre, where
+        # μ_c follows from the cell's own T and ν and γ̇ is the mean of the face values.
+        # Splitting each face's μ_c γ̇² Δy half and half between its cells (the trapezoid
+        # rule) overstated the heating of a cell whose γ̇ falls to zero at the wall by 50 %
+        # and made the 11-cell terminus 1.1 % slow; with this rule it is 0.4 % slow.
+        hj = dm / (rho * nu[j])
+        gc = 0.5 * (gam[j] + gam[j + 1])
+        muc = rho * d * math.sqrt(T[j] + Tf) * f2_s(nu[j], eta, alpha, nu0)
+        heat[j] = hj * (pf[j] + 4.0 * muc * gc * gc + pf[j + 1]) / 6.0
     # cell balances
     H = 0.0
     wsum = 0.0
@@ -552,7 +591,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         Tj = T[j]
         sT = math.sqrt(Tj + Tf)
         du[j] = (tau[j] - tau[j + 1]) / dm
-        diss = dm * f5_s(nj, eta, nu0) * Tj * sT / (d * nj)
+        diss = dm * _cell_dissipation(j, K, nu, T, ediss, P)
         D[R_DISS, j] = diss
         E = q[j + 1] - q[j] + heat[j] - diss
         pc = rho * f1_s(nj, eta, nu0) * Tj
