@@ -19,7 +19,7 @@ Methods
 
 The explicit solver cannot get through the start-up from rest in practical time: the
 smoothed Coulomb law makes the stuck bed a very viscous fluid (spectral radius of the
-Jacobian ρ ≈ 4e9 1/s at rest, 2.5e6 at 1 ms, 2–3.5e5 once it flows). It is therefore run
+Jacobian ρ ≈ 9e8 1/s at rest, 2.6e6 at 1 ms, 2–3.5e5 once it flows). It is therefore run
 under a wall-time cap (tolerances 1e-6 and 1e-9: the looser one is slower, its step
 jitters at the stability limit), and compared with BDF run to the time it reached. Its cost
 for the whole start-up is then bounded from below by the flowing part alone: after the
@@ -596,8 +596,15 @@ def main(argv=None):
           f"ran at |lambda| dt = {c_cal:.3g} (RKF45 real-axis stability limit ~ {RK_STABILITY}), "
           f"{per_step * 1e3:.3g} ms/step", flush=True)
     for ex, bdf_x, e_x, e_b in ex_runs:
-        wall_full = ex.wall + wall_flow
         use = bdf if e_b <= max(e_x, 1e-14) or ("BDF", 1e-8) not in runs else runs[("BDF", 1e-8)]
+        if ex.t_reached >= T_END * (1 - 1e-12):
+            # the explicit run got through (a long enough cap): nothing to extrapolate
+            ratio = ex.wall / use.wall
+            print(f"explicit tol {ex.tol:g}, start-up to {T_END} s: {ex.wall:.4g} s (measured, complete); "
+                  f"speed-up of BDF rtol {use.tol:g} ({use.wall:.2f} s): {ratio:.3g}x "
+                  f"(target >= 30x: {'met' if ratio >= 30 else 'NOT met'})", flush=True)
+            continue
+        wall_full = ex.wall + wall_flow
         ratio = wall_full / use.wall
         print(f"explicit tol {ex.tol:g}, start-up to {T_END} s: >= {ex.wall:.3g} s (measured, to t = "
               f"{ex.t_reached:.3g} s) + {wall_flow:.3g} s (>= {n_flow:.3g} stability-limited steps after the ramp) "

@@ -11,7 +11,11 @@ Makes, in ``outputs/`` (created if needed):
 * ``fig9a_partial_history_N160.png``, ``fig9b_partial_history_N1000.png``: M_s/M_T, S/N,
   Δ/d and H/d against u_L (log axis), raising u_L from rest and lowering it again, with the
   paper's quoted values marked (0.12, 0.75, 5.42 at 0.25 m/s; plateau 0.23 / 0.40;
-  limiting Δ ≈ 2.3 d / 3.0 d; H0/d = 5.31).
+  limiting Δ ≈ 2.3 d / 3.0 d; H0/d = 5.31);
+* ``partial_SN_fixed_Ms.png``: S/N of a shear layer of fixed mass against u_L from
+  0.5 to 60 m/s at 160 Pa, beside each mass's yield line: why the paper's plateau
+  (0.23 M_T) ends near 3.5 m/s. S/N dips only 0.8 % below the yield line, then rises to
+  the dilute collisional limit, which does not depend on u_L (README, §3.3).
 
 Run time: about 8 s of CPU with the default parameters (~330 steady solves of ~10 ms
 for figure 8, two histories of ~2 s for figure 9, plus the numba start-up); measured
@@ -49,6 +53,8 @@ UL_RANGE = (0.05, 5.0)  # m/s, speeds of the history, up and back down
 PER_DECADE = 10  # speeds per decade along the history
 POINTS = 41  # cells across the shear layer (21 and 81 give the same numbers to 3 digits)
 N_CURVE = 24  # solved points per curve of figure 8
+MS_FIXED = (0.235, 0.3, 0.5)  # M_s/M_T of the layers of fixed mass
+UL_FIXED = (0.5, 60.0, 25)  # m/s, their log-spaced speeds: from, to, number
 OUTDIR = ROOT / "outputs"
 
 # the paper's quoted values (§3.3 text)
@@ -157,6 +163,37 @@ def figure9(mat, tag: str, N: float, outdir: Path, points: int, per_decade: int)
     return p, rows
 
 
+def figure_fixed_mass(mat, outdir: Path, points: int) -> Path:
+    """S/N at fixed M_s against u_L (160 Pa) with the yield lines; returns the path."""
+    from transient import steady
+
+    N = N_FIG8
+    speeds = np.geomspace(*UL_FIXED[:2], UL_FIXED[2])
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for k, f in enumerate(MS_FIXED):
+        col = f"C{k}"
+        M = f * mat.M_T
+        guess, SN = None, []
+        for u in speeds:
+            guess = steady.solve_layer(mat, u, M=M, N=N, points=points, bottom="interface", guess=guess)
+            SN.append(guess.S / N)
+        ax.plot(speeds, SN, "o-", ms=3, color=col, label=f"$M_s/M_T$ = {f:g}")
+        ax.axhline(partial.S_yield(mat, N, M) / N, color=col, ls="--", lw=1,
+                   label=f"yield line at {f:g}")
+    ax.axvspan(1.0, 3.5, color="0.9", zorder=0, label="plateau 0.235 here (paper: 0.23 for any $u_L$)")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"$u_L$ (m/s), lower-plate speed")
+    ax.set_ylabel(r"$S/N$ at fixed $M_s$")
+    ax.set_title(f"Glass, N = {N:g} Pa: shear layer of fixed mass on the locked layer (not in the paper)",
+                 fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    path = outdir / "partial_SN_fixed_Ms.png"
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -170,6 +207,7 @@ def main(argv=None) -> int:
     os.makedirs(a.outdir, exist_ok=True)
     mat = params.material(MATERIAL)
     paths = figure8(mat, a.outdir, a.points, a.n_curve)
+    paths.append(figure_fixed_mass(mat, a.outdir, a.points))
     t8 = time.perf_counter() - t0
     summary = []
     for tag, N in N_FIG9.items():

@@ -6,10 +6,11 @@ u_L ≈ 1 m/s; largest M_s/M_T ≈ 0.23 with Δ ≈ 2.3 d; N = 1000 Pa: largest 
 Δ ≈ 3.0 d; redeposition when u_L is lowered; hysteresis stronger at 1000 Pa.
 
 Measured here (41 cells; 21 and 81 cells agree to 3 digits): 0.1175, 0.737, 5.424 at
-0.25 m/s; plateau 0.2354 (160 Pa, reached at 1.16 m/s) and 0.4052 (1000 Pa, at 2.3 m/s);
-Δ where M_s first reaches 98 % of the plateau 2.28 d and 3.06 d. One discrepancy: at
-160 Pa the plateau ends at u_L ≈ 3.5 m/s, above which S at fixed M_s rises again and the
-layer grows to M_s/M_T = 0.258 at 5 m/s (see test_plateau_160_up_to_5_paper).
+0.25 m/s; plateau 0.2354 (160 Pa, reached near 1.2 m/s) and 0.4046 (1000 Pa, at 2.5 m/s);
+Δ where M_s first reaches 98 % of the plateau 2.22 d and 3.08 d. At 160 Pa the plateau
+ends at u_L ≈ 3.5 m/s, above which S at fixed M_s rises again and the layer grows to
+M_s/M_T = 0.258 at 5 m/s, against the paper's "no matter how large u_L": the dilute limit
+of the model forces it (test_plateau_160_rests_on_a_shallow_dip_and_the_dilute_limit_regrows).
 """
 
 import math
@@ -17,7 +18,7 @@ import math
 import numpy as np
 import pytest
 
-from transient import params, partial
+from transient import params, partial, steady
 
 GLASS = params.material("glass")
 MT = GLASS.M_T
@@ -140,7 +141,7 @@ def test_history_up_160(histories):
     assert rel(plateau, 0.23) < 0.05
     u_max = u[sel][np.argmax(Ms[sel] >= plateau)]
     assert 0.8 <= u_max <= 1.6
-    # Δ where the layer first reaches 98 % of the plateau: 2.3 d in the paper (measured 2.28)
+    # Δ where the layer first reaches 98 % of the plateau: 2.3 d in the paper (measured 2.22)
     i = np.argmax(Ms >= 0.98 * plateau)
     lo, hi = rows[i - 1], rows[i]  # interpolate in M_s between the two ladder rungs
     t = (0.98 * plateau - lo["M_s_over_M_T"]) / (hi["M_s_over_M_T"] - lo["M_s_over_M_T"])
@@ -149,23 +150,45 @@ def test_history_up_160(histories):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "paper: M_s/M_T stays at 0.23 'no matter how large u_L'; this model (grid converged, "
-    "delta = atan(sin phi) or 22.9 deg, Fr or Fr/100 alike) keeps the plateau 0.235 only "
-    "for 1.2 <= u_L <= 3.5 m/s: above that S at fixed M_s rises again in the strongly "
-    "dilated layer (Delta 2.4 d at 1 m/s, 8.9 d at 5 m/s) and M_s/M_T reaches 0.258 at 5 m/s"))
-def test_plateau_160_up_to_5_paper(histories):
-    Ms = max(r["M_s_over_M_T"] for r in branch(histories[160.0], "up"))
-    assert rel(Ms, 0.23) < 0.05
+def test_plateau_160_rests_on_a_shallow_dip_and_the_dilute_limit_regrows():
+    """Why the 160 Pa plateau ends (the paper: M_s/M_T stays 0.23 "no matter how large u_L").
+
+    At fixed M_s the paper's growth stops because S/N, after rising with u_L, falls below
+    the yield line. Here that dip is shallow: S/N at M_s = 0.235 M_T peaks at the yield
+    line near 1 m/s and falls only 0.8 % below it (minimum near 2.5 m/s).
+
+    At large u_L the layer becomes a dilute collisional gas (ν → 0, g0 → 1, N_f → 0):
+    p_c = ρ_p ν T = N + g m, μ_c = ρ_p d √T f2(0), and likewise for the other terms. In
+    the mass coordinate (dm = ρ_p ν dy), with u = u_L v and T = u_L² θ, every term of the
+    energy balance (conduction, μ_c γ̇², dissipation, wall D − W) scales as u_L. The
+    momentum balance S = f2(0) d ρ_p (N + g m) θ^{-1/2} dv/dm and the slip conditions do
+    not depend on u_L at all. So S/N tends to a limit Λ(M_s g/N; e_p, e_w, φ', φ'_i) that
+    is independent of u_L. Measured: Λ ≈ 0.75 at M_s = 0.235 M_T, well above the yield
+    line's 0.583, so beyond ≈ 3.4 m/s the layer must grow again. The paper's statement
+    extrapolates past the speeds its figure 8 covers; its 0.23 is the plateau (tested in
+    test_history_up_160)."""
+    Ms = 0.235 * MT
+    Sy = partial.S_yield(GLASS, 160.0, Ms) / 160.0
+
+    def SN(uL):
+        return steady.solve_layer(GLASS, uL, M=Ms, N=160.0, points=24, bottom="interface").S / 160.0
+
+    near = np.array([SN(u) for u in (1.0, 1.5, 2.0, 2.5, 3.0)])
+    assert abs(near[0] / Sy - 1) < 0.002  # the plateau starts where the curve meets the line
+    dip = 1 - near.min() / Sy
+    assert 0.004 < dip < 0.015  # measured 0.0084 at 2.5 m/s
+    fast = SN(30.0), SN(60.0)
+    assert abs(fast[1] / fast[0] - 1) < 0.01  # the limit: measured 0.7488, 0.7464
+    assert min(fast) > 1.2 * Sy  # far above the yield line: regrowth is unavoidable
 
 
 @pytest.mark.slow
 def test_regrowth_160_above_3p5(histories):
-    """Pins the measured behaviour behind the xfail above: a second rise of M_s at 160 Pa."""
+    """Pins the second rise of M_s at 160 Pa that the dilute limit above forces."""
     rows = branch(histories[160.0], "up")
     Ms5 = rows[-1]["M_s_over_M_T"]
     assert rows[-1]["u_L"] == pytest.approx(5.0)
-    assert 0.25 < Ms5 < 0.265  # measured 0.2577
+    assert 0.25 < Ms5 < 0.265  # measured 0.2576
     assert rows[-1]["yielded"]
 
 
@@ -175,10 +198,10 @@ def test_history_up_1000(histories):
     Ms = np.array([r["M_s_over_M_T"] for r in rows])
     u = np.array([r["u_L"] for r in rows])
     assert np.all(np.diff(Ms) >= 0)
-    assert rel(Ms.max(), 0.40) < 0.05  # measured 0.4052 (reached at ≈ 2.3 m/s)
+    assert rel(Ms.max(), 0.40) < 0.05  # measured 0.4046 (reached at ≈ 2.5 m/s)
     # no yield yet at 0.25 m/s under the heavier load (yield starts between 0.25 and 0.32)
     assert Ms[u <= 0.26].max() == 0.0
-    # Δ where M_s first reaches 98 % of the plateau: paper 3.0 d (measured 3.06)
+    # Δ where M_s first reaches 98 % of the plateau: paper 3.0 d (measured 3.08)
     plateau = Ms.max()
     i = np.argmax(Ms >= 0.98 * plateau)
     lo, hi = rows[i - 1], rows[i]

@@ -266,9 +266,10 @@ def test_terminus_cell_integrals_set_the_coarse_grid_error(termini):
     gives the 11-cell operator's collisional heating and dissipation per cell. Both are
     cell integrals: Simpson's rule for μ_c γ̇² (centre μ_c from the cell's own T and ν)
     and the fourth-order cell mean of the dissipation. With the trapezoid split of
-    μ_c γ̇² Δy between neighbours and the midpoint dissipation they were 1.1 % of the
-    terminus at 11 cells: the cell at the lower plate, where γ̇ falls linearly to zero,
-    got 50 % too much heat (trapezoid 1/2 against the exact 1/3 of μ a² h³)."""
+    μ_c γ̇² Δy between neighbours and the midpoint dissipation (Physics.source_rule =
+    "second-order") the terminus at 11 cells is 1.1 % slow: the cell at the lower plate,
+    where γ̇ falls linearly to zero, gets 50 % too much heat (trapezoid 1/2 against the
+    exact 1/3 of μ a² h³)."""
     K, R = 11, 29
     uL = termini[161]["uL_min"]
     fine = steady.solve_complete(GLASS, uL, nu_mean=0.522, points=K * R)
@@ -294,6 +295,15 @@ def test_terminus_cell_integrals_set_the_coarse_grid_error(termini):
     assert abs(heat[-1]) < 0.15  # the cell at the plate: measured −0.075 (trapezoid: +0.5)
     assert abs(Dc[op.R_HEAT, :K].sum() / heat_ex.sum() - 1) < 0.01
     assert np.max(np.abs(diss)) < 1e-3  # measured ≤ 4e-4
+    # the second-order rules, on the same spline state and as a whole terminus
+    P2 = model.param_vector(GLASS, model.STEADY_PHYSICS.replace(source_rule="second-order"))
+    D2 = op.new_diag(K)
+    assert op.evaluate(su(mc), sw(mc), GLASS.M_T / K, fine.N, 0.0, uL, 0.0, P2, np.empty(K), np.empty(K), D2)
+    assert 0.35 < D2[op.R_HEAT, K - 1] / heat_ex[-1] - 1 < 0.6  # measured +0.46
+    old = steady.terminus(GLASS, 0.522, points=K, uL_start=6.2 * GLASS.sqrt_gd,
+                          physics=model.STEADY_PHYSICS.replace(source_rule="second-order"))
+    err_old = 1 - old["uL_min"] / uL
+    assert 0.009 < err_old < 0.013  # measured 1.10 % (fourth-order rules: 0.19 %)
 
 
 @pytest.fixture(scope="module")

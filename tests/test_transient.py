@@ -390,6 +390,9 @@ def test_bad_input_writes_no_file(tmp_path):
     out = tmp_path / "bad.nc"
     assert cli.main(["run", "-o", str(out), "--set", "e_p=2", "--no-progress"]) == 2
     assert cli.main(["run", "-o", str(out), "--set", "run.points=2", "--no-progress"]) == 2
+    with pytest.raises(ParameterError, match="source_rule"):
+        load_scene(None, sets=["physics.source_rule=simpson"])
+    assert cli.main(["run", "-o", str(out), "--set", "physics.source_rule=simpson", "--no-progress"]) == 2
     assert not out.exists() and not list(tmp_path.iterdir())
 
 

@@ -17,6 +17,9 @@ from . import operator as op
 from .params import Material, ParameterError
 
 
+SOURCE_RULES = ("fourth-order", "second-order")
+
+
 @dataclass(frozen=True)
 class Physics:
     """Physics switches and regularisation widths (SI).
@@ -30,6 +33,12 @@ class Physics:
     eps_shear (1/s), eps_slip (m/s):
         widths of the smoothed Coulomb sign in the bulk and at the walls; 0 selects the
         physical branch of steady forward shear (used by the steady solver).
+    source_rule:
+        how the PT sources are integrated over a cell. "fourth-order" (default): Simpson's
+        rule for the collisional work, the fourth-order cell mean for the dissipation.
+        "second-order": the trapezoid split of each face's work and the midpoint
+        dissipation, kept only to measure the coarse-grid error it causes (the 11-cell
+        terminus 1.1 % slow instead of 0.19 %).
     """
 
     gravity: bool = True
@@ -43,8 +52,12 @@ class Physics:
     eps_slip: float = 5e-6
     yield_time: float = 0.01
     seed: float = 2e-3
+    source_rule: str = "fourth-order"
 
     def __post_init__(self):
+        if self.source_rule not in SOURCE_RULES:
+            raise ParameterError(f"parameter 'source_rule' = {self.source_rule!r} is outside the allowed "
+                                 f"values {', '.join(SOURCE_RULES)}")
         if not (self.T_floor >= 0 and math.isfinite(self.T_floor)):
             raise ParameterError(f"parameter 'T_floor' = {self.T_floor!r} m2 s-2 is outside the allowed range >= 0")
         if not (self.eps_shear >= 0):
@@ -108,6 +121,7 @@ def param_vector(
     P[op.SW_WALLENERGY] = float(physics.wall_energy)
     P[op.SW_GRADNU] = float(physics.gradnu_flux)
     P[op.SW_COMPRESSION] = float(physics.compression)
+    P[op.SOURCES_2ND] = float(physics.source_rule == "second-order")
     P[op.MODE_VOLUME] = float(volume)
     P[op.H_TARGET] = H_target
     P[op.N_LAST] = 0.0

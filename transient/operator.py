@@ -51,7 +51,8 @@ EW_B, TAND_B, PHIP_B, EW_T, TAND_T, PHIP_T = range(11, 17)
 EPS_G, EPS_U, TFLOOR = 17, 18, 19
 SW_FRICTION, SW_SLIP, SW_WALLENERGY, SW_GRADNU, SW_COMPRESSION = 20, 21, 22, 23, 24
 MODE_VOLUME, H_TARGET, N_LAST = 25, 26, 27
-NPARAM = 28
+SOURCES_2ND = 28
+NPARAM = 29
 
 # rows of the diagnostics array D (shape (NDIAG, max(K+1, NSCAL)))
 R_NU, R_T, R_TAU, R_Q, R_HEAT, R_DISS, R_COMP, R_PC, R_NF, R_Y, R_GAMMA, R_SCAL, R_TAUF = range(13)
@@ -391,6 +392,31 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
 
 
 @jit
+def _cell_work(j, K, pf, gam, nu, T, dm, P):
+    """Collisional work ∫ μ_c γ̇² dy over cell j (W/m²) from the face values pf = μ_c γ̇²
+    (W/m³) and gam = γ̇ (1/s; faces j and j+1 bound the cell). Simpson's rule on the two
+    faces and the centre, with μ_c at the centre from the cell's own T and ν and γ̇ there
+    the mean of the face values. The trapezoid split of each face's μ_c γ̇² Δy half and
+    half between its cells (P[SOURCES_2ND], kept for comparison) gave the cell at the
+    lower plate 50 % too much heat where γ̇ falls linearly to zero there (1/2 against
+    the exact 1/3 of μ_c a² h³), and the 11-cell terminus came out 1.1 % slow (0.19 %
+    with this rule and :func:`_cell_dissipation`)."""
+    rho = P[RHO]
+    if P[SOURCES_2ND] > 0.5:
+        hw = 0.5 * dm / (rho * nu[j])  # the half cell next to a wall face
+        w = pf[0] * hw if j == 0 else 0.25 * pf[j] * dm / rho * (1.0 / nu[j - 1] + 1.0 / nu[j])
+        if j == K - 1:
+            w += pf[K] * hw
+        else:
+            w += 0.25 * pf[j + 1] * dm / rho * (1.0 / nu[j] + 1.0 / nu[j + 1])
+        return w
+    hj = dm / (rho * nu[j])
+    gc = 0.5 * (gam[j] + gam[j + 1])
+    muc = rho * P[DIAM] * math.sqrt(T[j] + P[TFLOOR]) * f2_s(nu[j], P[ETA], P[ALPHA], P[NU0])
+    return hj * (pf[j] + 4.0 * muc * gc * gc + pf[j + 1]) / 6.0
+
+
+@jit
 def _e_diss(nu, T, P):
     """Collisional dissipation per unit mass f5 T^{3/2}/(d ν) (W/kg) at (ν, T)."""
     return f5_s(nu, P[ETA], P[NU0]) * T * math.sqrt(T + P[TFLOOR]) / (P[DIAM] * nu)
@@ -401,9 +427,10 @@ def _cell_dissipation(j, K, nu, T, ewall, P):
     """Mean dissipation per unit mass over cell j (W/kg), fourth order: the centre value
     plus Δm² e''/24, with e'' from the neighbouring centres, or from the wall value
     ewall[0] (top) / ewall[1] (bottom) half a cell away for the cells next to the walls.
-    The midpoint value alone (second order) left 0.1 % of the 11-cell terminus error."""
+    The midpoint value alone (second order; P[SOURCES_2ND]) left 0.2 % of the 11-cell
+    terminus error."""
     ec = _e_diss(nu[j], T[j], P)
-    if K < 3:
+    if K < 3 or P[SOURCES_2ND] > 0.5:
         return ec
     if j == 0:
         e2 = (4.0 / 3.0) * (_e_diss(nu[1], T[1], P) - 3.0 * ec + 2.0 * ewall[0])
@@ -573,15 +600,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         else:
             S[S_UWB], S[S_TWB], S[S_NUWB], S[S_DB], S[S_WB] = uw, Tw, res[4], res[6], res[7]
     for j in range(K):
-        # ∫ μ_c γ̇² dy over the cell by Simpson's rule on the two faces and the centre, where
-        # μ_c follows from the cell's own T and ν and γ̇ is the mean of the face values.
-        # Splitting each face's μ_c γ̇² Δy half and half between its cells (the trapezoid
-        # rule) overstated the heating of a cell whose γ̇ falls to zero at the wall by 50 %
-        # and made the 11-cell terminus 1.1 % slow; with this rule it is 0.4 % slow.
-        hj = dm / (rho * nu[j])
-        gc = 0.5 * (gam[j] + gam[j + 1])
-        muc = rho * d * math.sqrt(T[j] + Tf) * f2_s(nu[j], eta, alpha, nu0)
-        heat[j] = hj * (pf[j] + 4.0 * muc * gc * gc + pf[j + 1]) / 6.0
+        heat[j] = _cell_work(j, K, pf, gam, nu, T, dm, P)
     # cell balances
     H = 0.0
     wsum = 0.0

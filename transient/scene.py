@@ -16,6 +16,7 @@
     [physics]    gravity, friction, wall_slip, wall_energy, gradnu_flux, compression = true|false;
                  T_floor (m²/s²), eps_shear (1/s), eps_slip (m/s);
                  yield_time (s, 0.01), seed (fraction of M_T, 2e-3): interface law of partial shearing
+                 source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
     [run]        until = "steady" | time in s;  t_max = cap in s when until = "steady" (60);
                  points = cells (64);  solver = "bdf" | "radau" | "explicit";
                  rtol (1e-6), atol_u (m/s, 1e-8), atol_lnT (1e-6);
