@@ -373,3 +373,23 @@ def test_fig5_both_plates_sinks():
         assert top > 0 and bottom > 0, x
         # and T rises on moving into the material from each wall
         assert r.T.max() > max(r.wall["T_top"], r.wall["T_bottom"])
+
+
+def test_collisional_work_matches_the_viscous_work_to_second_order():
+    """Simpson's cell integral of μ_c γ̇² against the trapezoid sum of the face values
+    (which is the momentum equation's discrete viscous work): they differ, but only at
+    second order in the cell size (measured 2.1e-4, 5.9e-5, 1.6e-5 at 16, 32, 64 cells)."""
+    diffs = []
+    for K in (16, 32, 64):
+        r = steady.solve_complete(GLASS, 1.2, N=1000.0, points=K)
+        heat = []
+        for rule in model.SOURCE_RULES:
+            P = model.param_vector(GLASS, model.STEADY_PHYSICS.replace(source_rule=rule))
+            D = op.new_diag(K)
+            assert op.evaluate(r.u, r.w, GLASS.M_T / K, r.N, 0.0, 1.2, 0.0, P, np.empty(K), np.empty(K), D)
+            heat.append(D[op.R_HEAT, :K].sum())
+        diffs.append(abs(heat[0] / heat[1] - 1))
+    assert diffs[0] < 5e-4
+    p = np.log2(np.array(diffs[:-1]) / np.array(diffs[1:]))
+    assert np.all((p > 1.7) & (p < 2.3)), p
+

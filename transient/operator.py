@@ -20,6 +20,8 @@ rule on the two faces and the centre, the dissipation as the fourth-order cell m
 (centre value + Δm² I''/24). Near the terminus of complete shearing γ̇ falls linearly
 to zero at the lower plate, and the trapezoid split of each face's μ_c γ̇² Δy gave the
 cell there 50 % too much heat; the 11-cell terminus was then 1.1 % slow, now 0.19 %.
+The PT balance's collisional work then equals the momentum equation's discrete viscous
+work (the trapezoid sum) to O(Δm²), not to round-off (1.6e-5 relative at 64 cells).
 
 Interior faces: two-point gradients over the exact centre distance Δy = Δm(1/ν_j + 1/ν_{j+1})/(2ρ_p)
 and face coefficients at the mean of the two cells. Walls: the wall values (u_w, T_w, ν_w)
