@@ -425,21 +425,21 @@ def _e_diss(nu, T, P):
 
 
 @jit
-def _cell_dissipation(j, K, nu, T, ewall, P):
+def _cell_dissipation(j, K, e, ewall, P):
     """Mean dissipation per unit mass over cell j (W/kg), fourth order: the centre value
-    plus Δm² e''/24, with e'' from the neighbouring centres, or from the wall value
-    ewall[0] (top) / ewall[1] (bottom) half a cell away for the cells next to the walls.
-    The midpoint value alone (second order; P[SOURCES_2ND]) left 0.2 % of the 11-cell
-    terminus error."""
-    ec = _e_diss(nu[j], T[j], P)
+    e[j] (W/kg, from :func:`_e_diss`) plus Δm² e''/24, with e'' from the neighbouring
+    centres, or from the wall value ewall[0] (top) / ewall[1] (bottom) half a cell away
+    for the cells next to the walls. The midpoint value alone (second order;
+    P[SOURCES_2ND]) left 0.2 % of the 11-cell terminus error."""
+    ec = e[j]
     if K < 3 or P[SOURCES_2ND] > 0.5:
         return ec
     if j == 0:
-        e2 = (4.0 / 3.0) * (_e_diss(nu[1], T[1], P) - 3.0 * ec + 2.0 * ewall[0])
+        e2 = (4.0 / 3.0) * (e[1] - 3.0 * ec + 2.0 * ewall[0])
     elif j == K - 1:
-        e2 = (4.0 / 3.0) * (_e_diss(nu[K - 2], T[K - 2], P) - 3.0 * ec + 2.0 * ewall[1])
+        e2 = (4.0 / 3.0) * (e[K - 2] - 3.0 * ec + 2.0 * ewall[1])
     else:
-        e2 = _e_diss(nu[j - 1], T[j - 1], P) - 2.0 * ec + _e_diss(nu[j + 1], T[j + 1], P)
+        e2 = e[j - 1] - 2.0 * ec + e[j + 1]
     return ec + e2 / 24.0
 
 
@@ -595,14 +595,16 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         q[fidx] = res[3]
         pf[fidx] = res[5] / y1
         # dissipation per unit mass at the wall (W/kg), for the cell integral below
-        ediss[0 if top else 1] = f5_s(res[4], eta, nu0) * Tw * math.sqrt(Tw + Tf) / (d * res[4])
+        ediss[0 if top else 1] = _e_diss(res[4], Tw, P)
         gam[fidx] = res[8]
         if top:
             S[S_UWT], S[S_TWT], S[S_NUWT], S[S_DT], S[S_WT] = uw, Tw, res[4], res[6], res[7]
         else:
             S[S_UWB], S[S_TWB], S[S_NUWB], S[S_DB], S[S_WB] = uw, Tw, res[4], res[6], res[7]
+    ecell = np.empty(K)
     for j in range(K):
         heat[j] = _cell_work(j, K, pf, gam, nu, T, dm, P)
+        ecell[j] = _e_diss(nu[j], T[j], P)
     # cell balances
     H = 0.0
     wsum = 0.0
@@ -612,7 +614,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         Tj = T[j]
         sT = math.sqrt(Tj + Tf)
         du[j] = (tau[j] - tau[j + 1]) / dm
-        diss = dm * _cell_dissipation(j, K, nu, T, ediss, P)
+        diss = dm * _cell_dissipation(j, K, ecell, ediss, P)
         D[R_DISS, j] = diss
         E = q[j + 1] - q[j] + heat[j] - diss
         pc = rho * f1_s(nj, eta, nu0) * Tj
