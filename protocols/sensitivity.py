@@ -18,7 +18,8 @@ What it computes
    discrete criteria of du/dy = 0 at the lower plate: the wall gradient the solver uses, the
    two-point gradient of the last interior face, and that face gradient extrapolated linearly
    to the wall; and an adjoint budget of the 11-cell error: how much of it the wall gradient,
-   the momentum equations, the PT-energy equations and the height constraint each cause.
+   the momentum equations, the PT-energy equations and the height constraint each cause;
+   and the 11-cell errors and observed orders of S, N, H (constant volume and load).
 
 Run time about 2 minutes on 2 cores. Prints tables; writes outputs/sensitivity.txt.
 
@@ -109,6 +110,7 @@ def terminus(log):
     mat = material("glass")
     H = mat.M_T / (mat.rho_p * 0.522)
     log("3. terminus u_L/sqrt(gd) at nu_mean = 0.522 (glass) by criterion")
+    wall = []
     for K in TERMINUS_CELLS:
         vals = []
         for kind in ("wall gradient", "last face", "extrapolated face"):
@@ -123,8 +125,29 @@ def terminus(log):
             except (ValueError, steady.NoSolution):
                 vals.append(math.nan)  # no sign change in the bracket
         log(f"   K = {K:3d}: wall gradient {vals[0]:.4f}, last face {vals[1]:.4f}, extrapolated {vals[2]:.4f}")
+        wall.append(vals[0])
+    d = np.diff(wall)
+    log(f"   wall gradient: 11-cell error {abs(wall[0] / (wall[-1] + d[-1] / 3.0) - 1):.2e}, orders "
+        + ", ".join(f"{o:.2f}" for o in np.log2(d[:-1] / d[1:])))
     for rule in SOURCE_RULES:
         terminus_budget(log, mat, H, STEADY_PHYSICS.replace(source_rule=rule))
+    grid_convergence(log, mat)
+
+
+def grid_convergence(log, mat, u_L=1.2):
+    """11-cell errors (against the Richardson value of the two finest grids) and observed
+    orders of S, N, H at u_L (m/s): constant volume (ν̄ = 0.522) and constant load
+    (1000 Pa), on TERMINUS_CELLS, as tests/test_steady.py measures them."""
+    log(f"   grid convergence at u_L = {u_L} m/s on {', '.join(map(str, TERMINUS_CELLS))} cells:")
+    for mode, kw, keys in (("volume, nu_mean = 0.522", {"nu_mean": 0.522}, ("S", "N")),
+                           ("load, N = 1000 Pa", {"N": 1000.0}, ("S", "H"))):
+        runs = [steady.solve_complete(mat, u_L, points=K, **kw) for K in TERMINUS_CELLS]
+        for q in keys:
+            v = np.array([getattr(r, q) for r in runs])
+            d = np.diff(v)
+            ref = v[-1] + d[-1] / 3.0
+            orders = ", ".join(f"{o:.2f}" for o in np.log2(d[:-1] / d[1:]))
+            log(f"     {mode:24s} {q}: 11-cell error {abs(v[0] / ref - 1):.2e}, orders {orders}")
 
 
 def terminus_budget(log, mat, H, physics=STEADY_PHYSICS, K=BUDGET_CELLS, R=BUDGET_REFINE):

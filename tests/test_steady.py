@@ -234,7 +234,7 @@ def termini():
 def test_terminus_grid_convergence(termini):
     x = [termini[K]["uL_min"] / GLASS.sqrt_gd for K in GRIDS]
     p = orders(x)
-    check_second_order(p)  # measured 1.66, 1.79, 1.93
+    check_second_order(p)  # measured 1.65, 1.80, 1.89
     # the terminus is a zero of the wall shear rate, so it is more grid sensitive than
     # S, N, H: measured 11-cell error 0.19 % (S, N, H: < 0.05 %). With the heating and
     # dissipation integrated over each cell only to second order (trapezoid and midpoint
