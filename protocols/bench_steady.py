@@ -39,10 +39,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from transient import params, steady  # noqa: E402
-from transient.jacobian import block_jacobian, dense_jacobian  # noqa: E402
-from transient.model import param_vector  # noqa: E402
-from transient.operator import N_LAST  # noqa: E402
+from transient.physics import params  # noqa: E402
+from transient.solve import steady  # noqa: E402
+from transient.discrete.jacobian import block_jacobian, dense_jacobian  # noqa: E402
+from transient.discrete.parameters import param_vector  # noqa: E402
+from transient.discrete.operator import N_LAST  # noqa: E402
 
 # ---------------------------------------------------------------------------------- parameters
 POINTS = 41

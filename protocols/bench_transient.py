@@ -65,14 +65,14 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from transient import operator as op  # noqa: E402
-from transient import steady  # noqa: E402
-from transient.history import History  # noqa: E402
-from transient.jacobian import block_jacobian, block_to_sparse  # noqa: E402
-from transient.model import Physics  # noqa: E402
-from transient.params import material  # noqa: E402
-from transient.pde import GranularShearPDE  # noqa: E402
-from transient.solver import BDFSolver, RadauSolver, SolverFailure  # noqa: E402
+from transient.discrete import operator as op  # noqa: E402
+from transient.solve import steady  # noqa: E402
+from transient.physics.history import History  # noqa: E402
+from transient.discrete.jacobian import block_jacobian, block_to_sparse  # noqa: E402
+from transient.physics.switches import Physics  # noqa: E402
+from transient.physics.params import material  # noqa: E402
+from transient.models.shear import GranularShearPDE  # noqa: E402
+from transient.solve.steppers import BDFSolver, RadauSolver, SolverFailure  # noqa: E402
 
 # ---------------------------------------------------------------------------------
 # parameters of the benchmark (SI)

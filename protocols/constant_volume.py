@@ -55,11 +55,11 @@ from matplotlib.lines import Line2D
 import numpy as np
 import xarray as xr
 
-from transient import steady
-from transient import volume_partial as vp
-from transient.params import material
-from transient.run import run_scene
-from transient.scene import load_scene
+from transient.solve import steady
+from transient.experiments import volume_partial as vp
+from transient.physics.params import material
+from transient.experiments.run import run_scene
+from transient.io.scene import load_scene
 
 # parameters: complete shearing (figure 3) ---------------------------------------------
 COMPLETE_FIGURES = {  # figure -> (presets: table 2 and Fr/100, ν̄ values, u_L/√(gd) above each terminus)

@@ -53,9 +53,9 @@ from pathlib import Path
 
 import numpy as np
 
-from transient import steady
-from transient.run import run_scene
-from transient.scene import load_scene
+from transient.solve import steady
+from transient.experiments.run import run_scene
+from transient.io.scene import load_scene
 
 # ---------------------------------------------------------------------------------
 CELLS = 32
@@ -151,7 +151,7 @@ def _toml(v) -> str:
 
 def case_scene(c: Case, K: int):
     """The scene of a case (TOML text through transient.scene, so it is validated as a user's)."""
-    from transient.params import material
+    from transient.physics.params import material
 
     mat = dict(c.mat)
     if c.M_factor != 1.0:

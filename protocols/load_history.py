@@ -17,8 +17,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
 
-from transient.params import material
-from transient.staircase import run_staircase
+from transient.physics.params import material
+from transient.experiments.staircase import run_staircase
 
 # parameters -------------------------------------------------------------------------
 U_L = 1.0                                  # m/s, held

@@ -51,8 +51,9 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from transient import params, steady  # noqa: E402
-from transient.steady import NoSolution  # noqa: E402
+from transient.physics import params  # noqa: E402
+from transient.solve import steady  # noqa: E402
+from transient.solve.steady import NoSolution  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
 
 # ---------------------------------------------------------------------------------- parameters
@@ -269,7 +270,7 @@ def plot_fig6(runs, sg, d, fname):
 
 def grid_study(outdir, report):
     """Terminus at ν̄ = 0.522 against the number of points: FV operator and paper_fd."""
-    from transient import paper_fd
+    from transient.solve import paper_fd
 
     mat = params.material("glass")
     sg = mat.sqrt_gd

@@ -42,7 +42,8 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from transient import params, partial  # noqa: E402
+from transient.physics import params  # noqa: E402
+from transient.solve import partial  # noqa: E402
 
 # ---------------------------------------------------------------------------------- parameters
 MATERIAL = "glass"  # table 2 preset (δ = atan(sin φ))
@@ -165,7 +166,7 @@ def figure9(mat, tag: str, N: float, outdir: Path, points: int, per_decade: int)
 
 def figure_fixed_mass(mat, outdir: Path, points: int) -> Path:
     """S/N at fixed M_s against u_L (160 Pa) with the yield lines; returns the path."""
-    from transient import steady
+    from transient.solve import steady
 
     N = N_FIG8
     speeds = np.geomspace(*UL_FIXED[:2], UL_FIXED[2])

@@ -16,8 +16,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from transient.run import run_scene
-from transient.scene import load_scene
+from transient.experiments.run import run_scene
+from transient.io.scene import load_scene
 
 # parameters -------------------------------------------------------------------------
 N = 160.0            # Pa

@@ -34,11 +34,12 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq
 
-from transient import operator as op
-from transient import partial, steady
-from transient.model import SOURCE_RULES, STEADY_PHYSICS, Physics
-from transient.params import material
-from transient.staircase import run_staircase
+from transient.discrete import operator as op
+from transient.solve import partial
+from transient.solve import steady
+from transient.physics.switches import SOURCE_RULES, STEADY_PHYSICS, Physics
+from transient.physics.params import material
+from transient.experiments.staircase import run_staircase
 
 # parameters -------------------------------------------------------------------------
 UP, DOWN = [0.05, 0.25, 1.0, 2.0], [1.0, 0.25, 0.1, 0.05]      # m/s, staircase at 1000 Pa

@@ -22,9 +22,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
 
-from transient import partial
-from transient.params import material
-from transient.staircase import run_staircase
+from transient.solve import partial
+from transient.physics.params import material
+from transient.experiments.staircase import run_staircase
 
 # parameters -------------------------------------------------------------------------
 LOADS = [160.0, 1000.0]                                   # Pa

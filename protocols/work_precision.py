@@ -54,10 +54,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_transient as bt  # noqa: E402  (helpers: runs, counting rhs, wall caps)
 
-from transient import steady  # noqa: E402
-from transient.history import History  # noqa: E402
-from transient.pde import GranularShearPDE  # noqa: E402
-from transient.solver import RadauSolver  # noqa: E402
+from transient.solve import steady  # noqa: E402
+from transient.physics.history import History  # noqa: E402
+from transient.models.shear import GranularShearPDE  # noqa: E402
+from transient.solve.steppers import RadauSolver  # noqa: E402
 
 # ---------------------------------------------------------------------------------
 # parameters (SI)

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from transient import closures as cl
-from transient.params import material
+from transient.physics import closures as cl
+from transient.physics.params import material
 
 NU0 = 0.65
 NU = np.linspace(0.05, 0.62, 58)  # the range of solids fractions the solvers use

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from transient import output
+from transient.io import netcdf as output
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "protocols"))
 import extremes  # noqa: E402
@@ -88,7 +88,7 @@ def test_newton_counters_see_the_rejected_attempts_of_a_step():
     y' = −y at rtol 1e-8 must be cut several times; a first step of 1e-8 passes at once."""
     from scipy.integrate import BDF
 
-    from transient import solver as tsolver
+    from transient.solve import steppers as tsolver
 
     assert tsolver._COUNTING
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.integrate import simpson, trapezoid
 
-from transient import partial
-from transient.params import material
-from transient.run import run_scene
-from transient.scene import load_scene
-from transient.staircase import run_staircase
+from transient.solve import partial
+from transient.physics.params import material
+from transient.experiments.run import run_scene
+from transient.io.scene import load_scene
+from transient.experiments.staircase import run_staircase
 
 GLASS = material("glass")
 K = 24
@@ -100,7 +100,7 @@ def test_redeposited_state_does_not_depend_on_the_interface_rate_constant():
     constant t_i of 0.01 s and 0.003 s alike, on the curve's end of the steady solver
     (measured: 0.24514 M_T for both, 5e-10 apart; curve end 0.24566 M_T, −0.2 %, the
     wall smoothing eps_slip)."""
-    from transient.model import Physics
+    from transient.physics.switches import Physics
 
     end = partial.curve_end(GLASS, 1000.0, 0.1, points=K)
     got = []

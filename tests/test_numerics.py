@@ -18,13 +18,13 @@ import pytest
 from pde.solvers import Controller
 from scipy.integrate import simpson, trapezoid
 
-from transient import operator as op
-from transient import steady
-from transient.history import History
-from transient.model import Physics
-from transient.params import material
-from transient.pde import GranularShearPDE
-from transient.solver import BDFSolver
+from transient.discrete import operator as op
+from transient.solve import steady
+from transient.physics.history import History
+from transient.physics.switches import Physics
+from transient.physics.params import material
+from transient.models.shear import GranularShearPDE
+from transient.solve.steppers import BDFSolver
 
 K = 16
 LOAD = 1000.0

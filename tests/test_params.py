@@ -4,8 +4,9 @@ import math
 
 import pytest
 
-from transient import model, steady
-from transient.params import PRESETS, Material, ParameterError, material
+from transient.physics import switches as model
+from transient.solve import steady
+from transient.physics.params import PRESETS, Material, ParameterError, material
 
 
 def raises_naming(name, allowed, fn, *args, **kw):

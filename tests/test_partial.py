@@ -18,7 +18,9 @@ import math
 import numpy as np
 import pytest
 
-from transient import params, partial, steady
+from transient.physics import params
+from transient.solve import partial
+from transient.solve import steady
 
 GLASS = params.material("glass")
 MT = GLASS.M_T

@@ -13,10 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from transient import closures as cl
-from transient import model, paper_fd, steady
-from transient import operator as op
-from transient.params import material
+from transient.physics import closures as cl
+from transient.physics import switches as model
+from transient.discrete.parameters import param_vector
+from transient.solve import paper_fd
+from transient.solve import steady
+from transient.discrete import operator as op
+from transient.physics.params import material
 from scipy.interpolate import CubicSpline
 
 GLASS = material("glass")
@@ -178,7 +181,7 @@ def test_volume_mode_is_a_zero_of_the_operators_volume_mode(name, nu_mean, u_L, 
     mat = material(name)
     H_target = mat.M_T / (mat.rho_p * nu_mean)
     r = steady.solve_complete(mat, u_L, nu_mean=nu_mean, points=points)
-    P = model.param_vector(mat, volume=True, H_target=H_target)
+    P = param_vector(mat, volume=True, H_target=H_target)
     P[op.N_LAST] = 1.001 * r.N  # start the operator's inner iteration away from the answer
     D = op.new_diag(points)
     du, dw = np.empty(points), np.empty(points)
@@ -273,7 +276,7 @@ def test_terminus_cell_integrals_set_the_coarse_grid_error(termini):
     K, R = 11, 29
     uL = termini[161]["uL_min"]
     fine = steady.solve_complete(GLASS, uL, nu_mean=0.522, points=K * R)
-    P = model.param_vector(GLASS, model.STEADY_PHYSICS)
+    P = param_vector(GLASS, model.STEADY_PHYSICS)
 
     def diag(u, w):
         n = u.size
@@ -296,7 +299,7 @@ def test_terminus_cell_integrals_set_the_coarse_grid_error(termini):
     assert abs(Dc[op.R_HEAT, :K].sum() / heat_ex.sum() - 1) < 0.01
     assert np.max(np.abs(diss)) < 1e-3  # measured ≤ 4e-4
     # the second-order rules, on the same spline state and as a whole terminus
-    P2 = model.param_vector(GLASS, model.STEADY_PHYSICS.replace(source_rule="second-order"))
+    P2 = param_vector(GLASS, model.STEADY_PHYSICS.replace(source_rule="second-order"))
     D2 = op.new_diag(K)
     assert op.evaluate(su(mc), sw(mc), GLASS.M_T / K, fine.N, 0.0, uL, 0.0, P2, np.empty(K), np.empty(K), D2)
     assert 0.35 < D2[op.R_HEAT, K - 1] / heat_ex[-1] - 1 < 0.6  # measured +0.46
@@ -384,7 +387,7 @@ def test_collisional_work_matches_the_viscous_work_to_second_order():
         r = steady.solve_complete(GLASS, 1.2, N=1000.0, points=K)
         heat = []
         for rule in model.SOURCE_RULES:
-            P = model.param_vector(GLASS, model.STEADY_PHYSICS.replace(source_rule=rule))
+            P = param_vector(GLASS, model.STEADY_PHYSICS.replace(source_rule=rule))
             D = op.new_diag(K)
             assert op.evaluate(r.u, r.w, GLASS.M_T / K, r.N, 0.0, 1.2, 0.0, P, np.empty(K), np.empty(K), D)
             heat.append(D[op.R_HEAT, :K].sum())

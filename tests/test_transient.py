@@ -18,16 +18,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from transient.model import Physics
+from transient.physics.switches import Physics
 import xarray as xr
 from scipy.integrate import BDF, simpson, trapezoid
 
 import transient
-import transient.solver as tsolver
-from transient import cli, output, steady
-from transient.params import ParameterError
-from transient.run import run_scene
-from transient.scene import DEFAULT_SCENE, load_scene
+import transient.solve.steppers as tsolver
+from transient import cli
+from transient.io import netcdf as output
+from transient.solve import steady
+from transient.physics.params import ParameterError
+from transient.experiments.run import run_scene
+from transient.io.scene import DEFAULT_SCENE, load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "protocols" / "scenes"
@@ -420,7 +422,7 @@ def test_volume_mode_flags_a_sample_that_no_longer_fills_the_cell(tmp_path):
     operator's lower bound. The file says so (``gap`` > 0 and a warning) instead of reporting a
     constant-volume state that is not one. (The steady, sheared state at N = 349 Pa exists; it
     is not reached from rest at this speed.)"""
-    from transient.params import material
+    from transient.physics.params import material
 
     m = material("glass-fr100")
     sc = load_scene(text=f'''[material]

@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from transient import partial
-from transient import volume_partial as vp
-from transient.params import material
+from transient.solve import partial
+from transient.experiments import volume_partial as vp
+from transient.physics.params import material
 
 GLASS = material("glass")
 K = 24

@@ -18,8 +18,9 @@ def _numba_cache_dir() -> None:
         return
     here = _Path(__file__).resolve().parent
     h = _hashlib.sha1()
-    for name in sorted(p.name for p in here.glob("*.py")):
-        h.update((here / name).read_bytes())
+    for path in sorted(here.rglob("*.py")):
+        h.update(str(path.relative_to(here)).encode())
+        h.update(path.read_bytes())
     base = _Path(_os.environ.get("XDG_CACHE_HOME", _Path.home() / ".cache")) / "transient-numba"
     path = base / h.hexdigest()[:16]
     try:

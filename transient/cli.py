@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from .params import ParameterError, material, parse_value
+from .physics.params import ParameterError, material, parse_value
 
 PROG = "python -m transient"
 
@@ -34,7 +34,7 @@ def _emit(out: dict, as_json: bool) -> int:
 
 
 def _cmd_steady(args) -> int:
-    from . import steady
+    from .solve import steady
 
     mat = _material(args)
     if args.uL is None or args.uL <= 0:
@@ -47,7 +47,7 @@ def _cmd_steady(args) -> int:
     if args.N is not None and args.N <= 0:
         raise ParameterError(f"parameter 'N' = {args.N} Pa is outside the allowed range > 0")
     if args.partial:
-        from . import partial
+        from .solve import partial
 
         if args.N is None:
             raise ParameterError("--partial needs --N (the quasi-static history of §3.3 is at constant load)")
@@ -62,7 +62,7 @@ def _cmd_steady(args) -> int:
 
 
 def _cmd_terminus(args) -> int:
-    from . import steady
+    from .solve import steady
 
     mat = _material(args)
     if not 0 < args.nu_mean < mat.nu0:
@@ -75,8 +75,8 @@ def _cmd_terminus(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .run import run_scene
-    from .scene import load_scene
+    from .experiments.run import run_scene
+    from .io.scene import load_scene
 
     sets = list(args.set or [])
     if args.solver:
@@ -149,7 +149,7 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except Exception as e:  # a failed solve is reported in one line, never as a traceback
-        from .steady import NoSolution
+        from .solve.steady import NoSolution
 
         if isinstance(e, NoSolution):
             print(f"no solution: {e}", file=sys.stderr)

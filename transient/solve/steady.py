@@ -35,11 +35,14 @@ import numpy as np
 from scipy.linalg import solve_banded
 from scipy.optimize import brentq
 
-from . import operator as op
-from .closures import f1, f1_s, f2, f5, Nf
-from .jacobian import block_jacobian
-from .model import STEADY_PHYSICS, Physics, param_vector
-from .params import Material
+from ..discrete import operator as op
+from ..physics.closures import f1, f1_s, f2, f5, Nf
+from ..discrete.jacobian import block_jacobian
+from ..discrete.normal_stress import dsigma_dnu, load_for_height
+from ..physics.compiled import jit
+from ..discrete.parameters import param_vector
+from ..physics.switches import STEADY_PHYSICS, Physics
+from ..physics.params import Material
 
 
 class NoSolution(RuntimeError):
@@ -119,7 +122,7 @@ def analytic_limit(mat: Material, u_L: float, *, N: float | None = None, H: floa
 # ----------------------------------------------------------------------------------
 # Newton / pseudo-transient continuation on the discrete steady equations
 
-@op.jit
+@jit
 def _height_row(D, dm, N, P, c):
     """Height H = Σ Δm/(ρ_p ν_j) (m) of the state last evaluated into D, its derivatives
     c[2j+1] = ∂H/∂ln T_j (m; c[2j] = ∂H/∂u_j = 0, interleaved like the banded unknowns),
@@ -133,7 +136,7 @@ def _height_row(D, dm, N, P, c):
     for j in range(K):
         nu = D[op.R_NU, j]
         T = D[op.R_T, j]
-        sig_nu = op.dsigma_dnu(nu, T, P)
+        sig_nu = dsigma_dnu(nu, T, P)
         dH_dnu = -dm / (rho * nu * nu)
         H += dm / (rho * nu)
         c[2 * j] = 0.0
@@ -142,47 +145,7 @@ def _height_row(D, dm, N, P, c):
     return H, dHs
 
 
-@op.jit
-def _height_lnN(w, dm, s, P, H_target):
-    """(ln N, ok): the load N (Pa) at which the cells of temperatures T = exp(w) (m²/s²)
-    fill the height H_target (m), H = Σ Δm/(ρ_p ν_j) with ν_j from the normal-stress
-    balance at σ_j = N + g (j + ½) Δm. Newton on ln N from s inside a bisection bracket
-    (H falls strictly with N); ok is False if it did not converge in 100 steps.
-
-    The operator's volume mode solves the same equation, but where its Newton step is
-    exactly zero (started at the root, as here near convergence) it bisects [e⁻⁵⁰, e⁵⁰] Pa
-    and converges again: measured 0.59 ms at 41 cells against 0.05 ms for this one."""
-    K = w.size
-    rho = P[op.RHO]
-    g = P[op.GRAV]
-    lo = -50.0
-    hi = 50.0
-    for it in range(100):
-        N = math.exp(s)
-        H = 0.0
-        dH = 0.0
-        for j in range(K):
-            T = math.exp(w[j])
-            nu = op.solve_nu(N + g * (j + 0.5) * dm, T, P)
-            H += dm / (rho * nu)
-            dH -= dm / (rho * nu * nu) * N / op.dsigma_dnu(nu, T, P)
-        F = H - H_target
-        if abs(F) <= 4e-16 * H_target:
-            return s, True
-        if F > 0.0:
-            lo = s  # too high: more load needed
-        else:
-            hi = s
-        snew = s - F / dH if dH < 0.0 else 0.5 * (lo + hi)
-        if not (lo < snew < hi):
-            snew = 0.5 * (lo + hi)
-        if abs(snew - s) < 1e-14 * max(1.0, abs(s)):
-            return snew, True
-        s = snew
-    return s, False
-
-
-@op.jit
+@jit
 def _banded_newton_matrix(J, inv_dt):
     """inv_dt·I − J (inv_dt in 1/s) in LAPACK banded storage (l = u = 3) of the interleaved
     unknowns [u0, w0, u1, w1, …]; the same matrix as −block_to_banded(J) + inv_dt on the
@@ -241,7 +204,7 @@ class _Problem:
 
     def project(self, w, s):
         """(ln N, ok): the ln N that holds H = H_target at the temperatures exp(w), from s."""
-        return _height_lnN(w, self.dm, s, self.P, self.H_target)
+        return load_for_height(np.exp(w), self.dm, s, self.P, self.H_target, np.empty(self.K))
 
     def step(self, u, w, inv_dt, s=None):
         """Newton (inv_dt = 0, 1/s) or linearly implicit Euler (inv_dt > 0) correction and F.

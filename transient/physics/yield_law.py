@@ -33,7 +33,7 @@ import math
 
 import numba as nb
 
-jit = nb.njit(cache=True, error_model="numpy")
+from .compiled import jit
 
 KIND_DENSITY = 0.0  # yield friction from the density law
 KIND_CRITICAL = 1.0  # redeposited: sin φ

@@ -42,9 +42,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from . import partial, steady
-from .params import Material
-from .steady import NoSolution
+from ..solve import partial, steady
+from ..physics.params import Material
+from ..solve.steady import NoSolution
 
 __all__ = ["VolumeState", "TransientVolumePoint", "H_target", "from_rest", "solve", "curve",
            "complete_curve", "transient_from_rest", "transient_volume"]

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import steady
-from .params import Material
+from ..physics.params import Material
 from .steady import NoSolution, SteadyResult
 
 __all__ = [
@@ -108,7 +108,7 @@ def _newton_probe(mat: Material, N: float, u_L: float, M: float, K: int, maxit: 
     Uses steady's private _Problem/_guess (same equations as solve_layer)."""
     N, u_L, M = float(N), float(u_L), float(M)
     try:
-        from .model import STEADY_PHYSICS
+        from ..physics.switches import STEADY_PHYSICS
         prob = steady._Problem(mat, STEADY_PHYSICS, K, M, N, u_L, "interface", False, None)
         u, w = steady._guess(mat, STEADY_PHYSICS, K, M, N, u_L, None)
     except (AttributeError, TypeError):  # solver internals changed: let the caller go cold

@@ -59,12 +59,14 @@ import numpy as np
 from pde import CartesianGrid, FieldCollection, ScalarField
 from pde.pdes.base import PDEBase
 
-from . import operator as op
-from .jacobian import du_step
-from .history import History
-from .model import Physics, param_vector
-from .params import Material, ParameterError
-from .yield_law import KIND_CRITICAL, KIND_DENSITY, mu_yield, nu_for_strength
+from ..discrete import operator as op
+from ..discrete.jacobian import du_step
+from ..discrete.normal_stress import frictional_stress
+from ..physics.history import History
+from ..discrete.parameters import param_vector
+from ..physics.switches import Physics
+from ..physics.params import Material, ParameterError
+from ..physics.yield_law import KIND_CRITICAL, KIND_DENSITY, mu_yield, nu_for_strength
 
 jit = nb.njit(cache=True, error_model="numpy")
 
@@ -207,7 +209,7 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb
     # need a reversed shear rate there. A stress test, not a shear-rate test: the smoothed
     # law creeps at |∂u/∂y| ~ ε over a wide range of M_s near a curve's end, so a threshold
     # on the rate fixed the settled M_s only to within that range (8–17 % at 1000 Pa).
-    Sc = op._nf(D[op.R_SCAL, op.S_NUWB], P) * P[op.SINPHI]
+    Sc = frictional_stress(D[op.R_SCAL, op.S_NUWB], P) * P[op.SINPHI]
     if Sb < Sc and Sc > 0.0:
         rate -= MT / ti * (Sc - Sb) / Sc * (Ms - Mseed) / Ms
     out[2 * K] = rate

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from . import __version__
-from . import operator as op
+from .. import __version__
+from ..discrete import operator as op
 
 SERIES = {
     "S": ("Pa", "shear stress on the upper plate"),

@@ -27,7 +27,7 @@ import numpy as np
 
 SQRT_PI = math.sqrt(math.pi)
 
-jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
+from .compiled import jit
 
 
 @jit

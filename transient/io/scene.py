@@ -37,9 +37,9 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .history import History
-from .model import Physics
-from .params import Material, ParameterError, material
+from ..physics.history import History
+from ..physics.switches import Physics
+from ..physics.params import Material, ParameterError, material
 
 DEFAULTS: dict = {
     "material": {"preset": "glass"},
@@ -63,7 +63,7 @@ ALLOWED = {
     "output": set(DEFAULTS["output"]),
 }
 
-DEFAULT_SCENE = Path(__file__).resolve().parent / "scenes" / "default.toml"
+DEFAULT_SCENE = Path(__file__).resolve().parents[1] / "scenes" / "default.toml"
 SOLVERS = ("bdf", "radau", "explicit")
 
 
@@ -126,7 +126,7 @@ class Scene:
             if i["state"] != "rest":
                 raise ParameterError("a locked preparation starts from rest: initial.state must be 'rest'")
         if i["preparation"] == "loose":
-            from .yield_law import critical_density
+            from ..physics.yield_law import critical_density
 
             nu1 = i.get("nu1", self.material.nu1)
             nc = critical_density(self.material, self.N(0.0))

@@ -16,13 +16,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from pde.solvers import Controller
 
-from . import operator as op
-from .history import History
-from .locked import LockedLayer, LockedLayerPDE
-from .model import Physics
-from .params import Material
+from ..discrete import operator as op
+from ..physics.history import History
+from ..models.locked import LockedLayer, LockedLayerPDE
+from ..physics.switches import Physics
+from ..physics.params import Material
 from .run import RecordTracker, SteadyStateTracker
-from .solver import BDFSolver
+from ..solve.steppers import BDFSolver
 
 
 @dataclass

@@ -35,11 +35,12 @@ import numpy as np
 from pde import CartesianGrid, FieldCollection, ScalarField
 from pde.pdes.base import PDEBase
 
-from . import operator as op
-from .history import History, slope_at, value_at
-from .jacobian import block_jacobian, block_to_sparse, dense_jacobian
-from .model import Physics, param_vector
-from .params import Material
+from ..discrete import operator as op
+from ..physics.history import History, slope_at, value_at
+from ..discrete.jacobian import block_jacobian, block_to_sparse, dense_jacobian
+from ..discrete.parameters import param_vector
+from ..physics.switches import Physics
+from ..physics.params import Material
 
 
 class GranularShearPDE(PDEBase):

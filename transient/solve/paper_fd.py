@@ -47,8 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from . import closures as cl
-from .params import Material
+from ..physics import closures as cl
+from ..physics.params import Material
 
 __all__ = ["FDResult", "solve", "guess_from_steady", "terminus"]
 

@@ -18,7 +18,7 @@ import numpy as np
 from pde.solvers.base import SolverBase
 from scipy.integrate import BDF, Radau
 
-from . import operator as op
+from ..discrete import operator as op
 
 # Rejected steps and Newton failures: scipy's BDF and Radau retry a step inside step()
 # without reporting it, so the inner Newton solve of each module is wrapped by a counter.

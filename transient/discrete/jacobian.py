@@ -11,9 +11,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .operator import EPS_G, EPS_U, R_NU, RHO, evaluate
+from .layout import EPS_G, EPS_U, R_NU, RHO
+from .operator import evaluate
 
-jit = nb.njit(cache=True, error_model="numpy")
+from ..physics.compiled import jit
 
 
 @jit

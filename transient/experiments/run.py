@@ -13,14 +13,15 @@ import pde
 from pde.solvers import Controller
 from pde.trackers.base import FinishedSimulation, TrackerBase
 
-from . import __version__
-from . import operator as op
-from . import output, steady
-from .locked import STATE_REDEPOSITED, LockedLayer, LockedLayerPDE
-from .pde import GranularShearPDE
-from .scene import Scene, load_scene
-from .yield_law import KIND_CRITICAL
-from .solver import BDFSolver, RadauSolver, SolverFailure
+from .. import __version__
+from ..discrete import operator as op
+from ..io import netcdf as output
+from ..solve import steady
+from ..models.locked import STATE_REDEPOSITED, LockedLayer, LockedLayerPDE
+from ..models.shear import GranularShearPDE
+from ..io.scene import Scene, load_scene
+from ..physics.yield_law import KIND_CRITICAL
+from ..solve.steppers import BDFSolver, RadauSolver, SolverFailure
 
 
 class SteadyStateTracker(TrackerBase):
@@ -278,7 +279,7 @@ def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Pat
     if out is not None and ds is not None:
         path = output.write(ds, out)
         if figure and ds.sizes["time"] > 1:
-            from .plotting import summary_figure
+            from ..io.figures import summary_figure
 
             summary_figure(ds, Path(path).with_suffix(".png"))
     last = ds.isel(time=-1) if ds is not None else None

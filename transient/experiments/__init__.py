@@ -1,0 +1,4 @@
+"""Layer 6, experiment drivers: one scene run in time (``run``), staircases of driving
+levels, the constant-volume iteration of partial shearing. Scripts in ``protocols/`` use
+these; nothing below this layer imports them.
+"""
