@@ -46,7 +46,6 @@ import argparse
 import csv
 import math
 import re
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -265,20 +264,10 @@ def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = OUT) -
 
 
 def _run_capped(sc, path, cap):
-    """run_scene with a wall-time cap: a SIGALRM raises KeyboardInterrupt, which run_scene
-    turns into an 'interrupted' file with everything computed so far."""
-    import signal
-
-    def on_alarm(signum, frame):
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, cap)
-    try:
-        return run_scene(sc, path, progress=False, figure=False)
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+    """run_scene with the scene's wall-time limit (run.wall_limit = cap): the run stops at the
+    next step after it and leaves an 'interrupted' file with everything computed so far."""
+    sc = load_scene(text=sc.text, sets=list(sc.overrides) + [f"run.wall_limit={float(cap)!r}"])
+    return run_scene(sc, path, progress=False, figure=False)
 
 
 COLUMNS = ("case", "outcome", "K", "steps", "rejected_steps", "newton_failures", "njev", "nlu",

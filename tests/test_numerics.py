@@ -18,7 +18,6 @@ import pytest
 from pde.solvers import Controller
 from scipy.integrate import simpson, trapezoid
 
-from transient.discrete import operator as op
 from transient.solve import steady
 from transient.physics.history import History
 from transient.physics.switches import Physics
@@ -49,7 +48,7 @@ def solver(eq, rtol):
 def shear_stress(eq, data, t):
     _, D, ok = eq.evaluate(np.asarray(data), t)
     assert ok
-    return float(-D[op.R_TAU, 0])
+    return D.S
 
 
 def run_to(eq, t_end, rtol, times=None):
@@ -124,7 +123,7 @@ def test_jump_of_the_plate_speed_is_resolved():
     for t in (3.0, 3.5, 4.0):
         assert abs(S[t] - r20.S) / r20.S < 1e-5, (t, S[t], r20.S)
     _, D, _ = eq.evaluate(final.data, 4.0)
-    assert abs(D[op.R_SCAL, op.S_H] - r20.H) / r20.H < 1e-6
+    assert abs(D.H - r20.H) / r20.H < 1e-6
     assert abs(r20.S - r12.S) / r12.S > 0.03  # the two states are told apart
 
 
@@ -141,13 +140,13 @@ def test_height_is_the_sum_of_the_cell_volumes():
     for t, d in zip(stor.times, stor.data):
         _, D, ok = eq.evaluate(d, t)
         assert ok
-        nu = D[op.R_NU, :K]
+        nu = D.nu
         assert np.all((nu > 0) & (nu < eq.mat.nu0))
         vol = dm / (rho * nu)
-        h = D[op.R_SCAL, op.S_H]
+        h = D.H
         assert abs(h - vol.sum()) <= 1e-13 * h
         # centre heights: y_{K-1} = vol/2 at the lower wall, stacked upwards
-        y = D[op.R_Y, :K]
+        y = D.y
         y_exp = np.cumsum(vol[::-1])[::-1] - 0.5 * vol
         np.testing.assert_allclose(y, y_exp, rtol=1e-12, atol=0)
         assert abs(y[0] + 0.5 * vol[0] - h) <= 1e-13 * h
@@ -167,7 +166,7 @@ def _budget(rtol, dt_store=2.5e-4, t_end=0.2):
     for tt, d in zip(t, stor.data):
         _, D, ok = eq.evaluate(d, tt)
         assert ok
-        F.append(D[op.R_TAU, 0] - D[op.R_TAU, K])  # upper-wall minus lower-wall stress, Pa
+        F.append(D.tau[0] - D.tau[K])  # upper-wall minus lower-wall stress, Pa
     return t, P, np.array(F)
 
 
@@ -216,7 +215,7 @@ def test_settled_start_up_equals_steady_solver_with_the_same_regularisation():
         final = Controller(s, t_range=5.0, tracker=[]).run(rest(eq, Kf))
         _, D, ok = eq.evaluate(final.data, 5.0)
         assert ok
-        S, H = -D[op.R_TAU, 0], D[op.R_SCAL, op.S_H]
+        S, H = D.S, D.H
         assert abs(S - r.S) / r.S < tol, (rtol, S, r.S)
         assert abs(H - r.H) / r.H < tol, (rtol, H, r.H)
         assert s.info["steps"] < 5000

@@ -19,6 +19,7 @@ from transient.discrete.parameters import param_vector
 from transient.solve import paper_fd
 from transient.solve import steady
 from transient.discrete import operator as op
+from transient.discrete.layout import Diagnostics
 from transient.physics.params import material
 from scipy.interpolate import CubicSpline
 
@@ -187,7 +188,7 @@ def test_volume_mode_is_a_zero_of_the_operators_volume_mode(name, nu_mean, u_L, 
     du, dw = np.empty(points), np.empty(points)
     dm = mat.M_T / points
     assert op.evaluate(r.u, r.w, dm, r.N, 0.0, u_L, 0.0, P, du, dw, D)
-    assert D[op.R_SCAL, op.S_N] == pytest.approx(r.N, rel=1e-12)
+    assert Diagnostics(D, points).N == pytest.approx(r.N, rel=1e-12)
     assert np.max(np.abs(dw)) < 1e-8
     assert np.max(np.abs(du)) * dm < 1e-10 * r.S
 
@@ -290,19 +291,19 @@ def test_terminus_cell_integrals_set_the_coarse_grid_error(termini):
     sw = CubicSpline(m, np.log(np.r_[fine.wall["T_top"], fine.T, fine.wall["T_bottom"]]))
     mc = (np.arange(K) + 0.5) / K * GLASS.M_T
     Dc = diag(su(mc), sw(mc))
-    heat_ex = Df[op.R_HEAT, :K * R].reshape(K, R).sum(axis=1)
-    diss_ex = Df[op.R_DISS, :K * R].reshape(K, R).sum(axis=1)
-    heat = Dc[op.R_HEAT, :K] / heat_ex - 1
-    diss = Dc[op.R_DISS, :K] / diss_ex - 1
+    heat_ex = Diagnostics(Df, K * R).heat.reshape(K, R).sum(axis=1)
+    diss_ex = Diagnostics(Df, K * R).diss.reshape(K, R).sum(axis=1)
+    heat = Diagnostics(Dc, K).heat / heat_ex - 1
+    diss = Diagnostics(Dc, K).diss / diss_ex - 1
     assert np.max(np.abs(heat[:-2])) < 0.015  # measured 0.0047–0.0118
     assert abs(heat[-1]) < 0.15  # the cell at the plate: measured −0.075 (trapezoid: +0.5)
-    assert abs(Dc[op.R_HEAT, :K].sum() / heat_ex.sum() - 1) < 0.01
+    assert abs(Diagnostics(Dc, K).heat.sum() / heat_ex.sum() - 1) < 0.01
     assert np.max(np.abs(diss)) < 1e-3  # measured ≤ 4e-4
     # the second-order rules, on the same spline state and as a whole terminus
     P2 = param_vector(GLASS, model.STEADY_PHYSICS.replace(source_rule="second-order"))
     D2 = op.new_diag(K)
     assert op.evaluate(su(mc), sw(mc), GLASS.M_T / K, fine.N, 0.0, uL, 0.0, P2, np.empty(K), np.empty(K), D2)
-    assert 0.35 < D2[op.R_HEAT, K - 1] / heat_ex[-1] - 1 < 0.6  # measured +0.46
+    assert 0.35 < Diagnostics(D2, K).heat[K - 1] / heat_ex[-1] - 1 < 0.6  # measured +0.46
     old = steady.terminus(GLASS, 0.522, points=K, uL_start=6.2 * GLASS.sqrt_gd,
                           physics=model.STEADY_PHYSICS.replace(source_rule="second-order"))
     err_old = 1 - old["uL_min"] / uL
@@ -390,7 +391,7 @@ def test_collisional_work_matches_the_viscous_work_to_second_order():
             P = param_vector(GLASS, model.STEADY_PHYSICS.replace(source_rule=rule))
             D = op.new_diag(K)
             assert op.evaluate(r.u, r.w, GLASS.M_T / K, r.N, 0.0, 1.2, 0.0, P, np.empty(K), np.empty(K), D)
-            heat.append(D[op.R_HEAT, :K].sum())
+            heat.append(Diagnostics(D, K).heat.sum())
         diffs.append(abs(heat[0] / heat[1] - 1))
     assert diffs[0] < 5e-4
     p = np.log2(np.array(diffs[:-1]) / np.array(diffs[1:]))

@@ -12,14 +12,12 @@ load mode, ~1e-6 in volume mode, where the shear rate at the lower plate is smal
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from transient.physics.switches import Physics
-import xarray as xr
 from scipy.integrate import BDF, simpson, trapezoid
 
 import transient
@@ -308,8 +306,7 @@ def test_restart_continues_the_run(tmp_path):
 
 def test_output_file_is_complete_and_self_describing(settled):
     sc, res = settled("default")
-    with xr.open_dataset(res.path) as ds:
-        ds.load()
+    ds = output.open_dataset(res.path)  # time in seconds (CF units "seconds since 1970-01-01")
     for name in list(ds.data_vars) + list(ds.coords):
         attrs = ds[name].attrs
         assert attrs.get("units"), f"{name} has no units"

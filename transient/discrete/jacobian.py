@@ -8,7 +8,6 @@ load N couples all cells, and the Jacobian is computed dense.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from .layout import EPS_G, EPS_U, R_NU, RHO

@@ -104,3 +104,9 @@ def nu_at_bottom_wall(D):
 def set_mass_rate(D, Mdot):
     """Store the layer-mass rate (kg m⁻² s⁻¹) in D (compiled accessor)."""
     D[R_SCAL, S_MDOT] = Mdot
+
+
+@nb.njit(cache=True)
+def cell_nu(D, K):
+    """Solids fractions of the K cells of the evaluation in D (compiled accessor, a view)."""
+    return D[R_NU, :K]

@@ -1,124 +1,86 @@
-"""Running a scene: set-up, time integration with py-pde trackers, output, summary figure."""
+"""One scene run in time: set-up (:func:`setup` returns a configured :class:`Run`), then
+:meth:`Run.run` integrates, records, checkpoints and writes the file.
+
+How a run ends, and the exit status the command line gives it:
+
+* ``steady`` (0): the steady criterion held (``run.until = "steady"``);
+* ``finished`` (0): it reached ``run.until`` (a time) or ``run.t_max``;
+* ``interrupted`` (130 SIGINT, 143 SIGTERM, 129 SIGHUP, 124 the wall-time limit
+  ``run.wall_limit``): it stopped at the next accepted step after the request, with
+  everything computed up to then written, the stop state included (``stop_reason``);
+* ``failed: …`` (1): the integration could not go on; the file holds the records up to
+  the failure and the message names the quantity, the time and the coldest cell.
+
+A signal never raises inside the integration: it only requests the stop
+(:mod:`transient.solve.stop`), so it cannot land inside a compiled function or the file
+writer. Repeated signals change nothing; the file is always written.
+"""
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pde
-from pde.solvers import Controller
-from pde.trackers.base import FinishedSimulation, TrackerBase
 
 from .. import __version__
-from ..discrete import operator as op
-from ..io import netcdf as output
-from ..solve import steady
-from ..models.locked import STATE_REDEPOSITED, LockedLayer, LockedLayerPDE
-from ..models.shear import GranularShearPDE
+from ..io import netcdf
 from ..io.scene import Scene, load_scene
-from ..physics.yield_law import KIND_CRITICAL
-from ..solve.steppers import BDFSolver, RadauSolver, SolverFailure
+from ..models.base import ShearModel
+from ..models.bins import LockedLayer
+from ..models.locked import LockedLayerPDE
+from ..models.shear import GranularShearPDE
+from ..physics.params import ParameterError
+from ..solve import steady, stop
+from ..solve.trackers import ProgressTracker, RecordTracker, SteadyStateTracker
 
-
-class SteadyStateTracker(TrackerBase):
-    """Stops the run once S (or N), H, both slips and the PT energy have settled (see :mod:`transient.scene`)."""
-
-    def __init__(self, eq: GranularShearPDE, *, interval: float, window: float, tol: float,
-                 active: bool = True):
-        super().__init__(interrupts=interval)
-        self.eq = eq
-        self.window = window
-        self.tol = tol
-        self.active = active
-        self.hist: list[tuple[float, np.ndarray]] = []
-        self.settled_at: float | None = None
-        self.last: tuple[float, np.ndarray] | None = None
-
-    def handle(self, field, t: float) -> None:
-        _, D, ok = self.eq.evaluate(field.data, t)
-        sc = D[op.R_SCAL]
-        uL = self.eq.u_L(t)
-        K = field.data.shape[1]
-        # E_PT ∝ Σ T_j: a slow, friction-dominated flow (u_L = 1e-3 m/s) holds S and H fixed
-        # to 1e-7 while its temperature still relaxes, so T must have settled too
-        E = float(np.sum(D[op.R_T, :K]))
-        vals = [-D[op.R_TAU, 0], sc[op.S_N], sc[op.S_H], sc[op.S_UWT], uL - sc[op.S_UWB], E]
-        scale_list = [None, None, None, max(uL, 1e-12), max(uL, 1e-12), max(E, 1e-300)]
-        if getattr(self.eq, "n_extra", 0):
-            vals.append(self.eq.M_s)  # the interface must have stopped moving too
-            scale_list.append(self.eq.mat.M_T)
-        q = np.array(vals)
-        self.last = (t, field.data.copy())
-        self.hist.append((t, q))
-        if not self.active:
-            return
-        # a driving that still changes cannot be steady
-        if t < float(self.eq.breakpoints()[-1]):
-            return
-        scale = np.array([abs(q[0]), abs(q[1]), q[2]] + scale_list[3:])
-        old = [h for h in self.hist if h[0] <= t - self.window]
-        if not old:
-            return
-        t_old, q_old = old[-1]
-        recent = np.array([h[1] for h in self.hist if h[0] >= t_old])
-        change = np.max(np.abs(recent - q), axis=0) / scale
-        if np.all(change < self.tol):
-            self.settled_at = t
-            raise FinishedSimulation(f"steady state at t = {t:.6g} s")
+#: scene name → (py-pde registry name, keyword arguments from the scene's [run] table)
+SOLVERS = {
+    "bdf": ("transient-bdf", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"]}),
+    "radau": ("transient-radau", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"]}),
+    "explicit": ("runge-kutta", lambda r: {"adaptive": True, "tolerance": r["rtol"], "backend": "numba"}),
+}
 
 
 @dataclass
 class RunResult:
-    """What a run produced: the dataset written, its path and a one-line summary."""
+    """What a run produced: the dataset (time in s), the data file, status, a summary and
+    every file written."""
 
     dataset: object
     path: Path | None
     status: str
     summary: dict
+    files: list = field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        """The command line's exit status for this run (module docstring)."""
+        if self.status.startswith("failed"):
+            return 1
+        if self.status == "interrupted":
+            return stop.exit_code(self.summary.get("stop_reason"))
+        return 0
 
 
-class RecordTracker(TrackerBase):
-    """Stores (t, fields, extra unknowns, locked-layer snapshot) at the output interval."""
-
-    def __init__(self, eq, interval: float):
-        super().__init__(interrupts=interval)
-        self.eq = eq
-        self.times: list[float] = []
-        self.states: list[np.ndarray] = []
-        self.extras: list[float] = []
-        self.bins: list[tuple[np.ndarray, np.ndarray]] = []
-
-    def add(self, t, data):
-        self.times.append(float(t))
-        self.states.append(np.array(data, copy=True))
-        if getattr(self.eq, "n_extra", 0):
-            self.extras.append(self.eq.M_s)
-            self.bins.append(self.eq.locked.snapshot(self.eq.M_s))
-
-    def handle(self, field, t: float) -> None:
-        self.add(t, field.data)
-
-
-def make_pde(scene: Scene, locked: LockedLayer | None = None, M_s0: float | None = None):
-    """The PDE of a scene: complete shearing, or a shear layer over a locked layer."""
+def make_model(scene: Scene) -> ShearModel:
+    """The model of a scene: complete shearing, or a shear layer over a locked layer."""
     m = scene.material
     if scene.preparation == "none":
         return GranularShearPDE(m, scene.physics, M=m.M_T, u_L=scene.u_L, N=scene.N, mode=scene.mode,
                                 H_target=scene.H_target)
     ini = scene.data["initial"]
-    if locked is None:
-        locked = LockedLayer.preparation(m, scene.preparation, nu1=ini.get("nu1"), profile=ini.get("profile"),
-                                         bins=int(ini.get("bins", 1000)))
-    return LockedLayerPDE(m, scene.physics, u_L=scene.u_L, N=scene.N, locked=locked, M_s0=M_s0,
-                          seed=scene.physics.seed, yield_time=scene.physics.yield_time, T_in=float(ini["T"]))
+    locked = LockedLayer.preparation(m, scene.preparation, nu1=ini.get("nu1"), profile=ini.get("profile"),
+                                     bins=int(ini["bins"]))
+    return LockedLayerPDE(m, scene.physics, u_L=scene.u_L, N=scene.N, locked=locked, T_in=float(ini["T"]))
 
 
-def initial_state(scene: Scene, eq: GranularShearPDE, grid):
-    """At rest (u = 0, uniform T) or the steady solution at u_L(0), N(0)."""
+def initial_state(scene: Scene, eq: ShearModel, grid):
+    """At rest (u = 0, uniform T) or the steady solution at u_L(0), N(0) (complete shearing)."""
     K = grid.shape[0]
     ini = scene.data["initial"]
     if ini["state"] == "rest":
@@ -129,165 +91,293 @@ def initial_state(scene: Scene, eq: GranularShearPDE, grid):
     return eq.state(grid, r.u, r.T)
 
 
-def make_solver(name: str, eq, run: dict):
-    """The solver object for ``run.solver``: implicit BDF/Radau or py-pde's explicit adaptive RK."""
-    if name == "bdf":
-        return BDFSolver(eq, rtol=run["rtol"], atol_u=run["atol_u"], atol_lnT=run["atol_lnT"])
-    if name == "radau":
-        return RadauSolver(eq, rtol=run["rtol"], atol_u=run["atol_u"], atol_lnT=run["atol_lnT"])
-    if name == "explicit":
-        from pde.solvers.runge_kutta import RungeKuttaSolver
+def make_solver(scene: Scene, eq: ShearModel):
+    """The solver of ``run.solver`` from py-pde's solver registry."""
+    from pde.solvers.base import SolverBase
 
-        return RungeKuttaSolver(eq, adaptive=True, tolerance=run["rtol"], backend="numba")
-    raise ValueError(f"unknown solver {name!r}")
+    name, kwargs = SOLVERS[scene.data["run"]["solver"]]
+    return SolverBase.from_name(name, eq, **kwargs(scene.data["run"]))
 
 
-def run_scene(scene: Scene, out: str | Path | None = None, *, restart: str | Path | None = None,
-              progress: bool = True, figure: bool = True, log=print) -> RunResult:
-    """Integrate a scene in time and write its netCDF file (and a PNG summary next to it).
-
-    restart: a previous output file; the run continues from its last state (the scene of
-    that file is used, ``scene`` only supplies extra overrides applied on top).
-    """
-    old = None
-    t0 = 0.0
-    if restart is not None:
-        old = output.read(restart)
-        sets = json.loads(old.attrs.get("scene_sets", "[]")) + list(getattr(scene, "overrides", []))
-        scene = load_scene(text=old.attrs["scene_source"], sets=sets)
-        if out is None:
-            out = restart
-    run = scene.data["run"]
-    K = int(run["points"])
-    if old is not None and scene.preparation != "none":
-        st = old.bin_state.values[-1]
-        nu = old.bin_nu.values[-1].copy()
-        locked = LockedLayer(scene.material, np.where(nu > 0, nu, scene.material.nu1))
-        locked.state = np.where(st > 0, st, locked.state)
-        locked.kind = np.where(st == STATE_REDEPOSITED, KIND_CRITICAL, locked.kind)
-        eq = make_pde(scene, locked=locked, M_s0=float(old.M_layer.values[-1]))
-    else:
-        eq = make_pde(scene)
-    grid = eq.grid(K)
-    if old is not None:
-        t0 = float(old.time.values[-1])
-        if old.sizes["cell"] != K:
-            raise ValueError(f"the restart file has {old.sizes['cell']} cells, the scene asks for {K} (run.points)")
-        state = eq.state(grid, old.u.values[-1], np.exp(old.lnT.values[-1]))
-    elif scene.preparation != "none":
-        state = eq.state(grid, np.zeros(K), np.full(K, float(scene.data["initial"]["T"])))
-    else:
-        state = initial_state(scene, eq, grid)
-    t_end = scene.t_end
-    if t_end <= t0:
-        raise ValueError(f"nothing to do: the run already reached t = {t0} s (until/t_max = {t_end} s)")
-
-    if getattr(eq, "n_extra", 0) and run["solver"] == "explicit":
-        raise ValueError("the explicit solver does not support a locked layer; use solver 'bdf' or 'radau'")
-    solver = make_solver(run["solver"], eq, run)
-    storage = RecordTracker(eq, float(scene.data["output"]["interval"]))
-    interval = float(scene.data["output"]["interval"])
-    steady_tr = SteadyStateTracker(eq, interval=float(run["check_interval"]), window=float(run["steady_window"]),
-                                   tol=float(run["steady_tol"]), active=(run["until"] == "steady"))
-    trackers = [storage, steady_tr]
-    if progress:
-        trackers.append(pde.trackers.ProgressTracker(interrupts=max(interval, (t_end - t0) / 200)))
-    ctl = Controller(solver, t_range=(t0, t_end), tracker=trackers)
-    status = "finished"
-    message = ""
-    wall0 = time.perf_counter()
-    cpu0 = time.process_time()
+def _read_restart(path) -> "object":
+    p = Path(path)
+    if not p.is_file():
+        raise ParameterError(f"restart file '{p}' does not exist")
     try:
-        ctl.run(state)
-        if steady_tr.settled_at is not None:
-            status = "steady"
-        elif ctl.info.get("stop_reason") == "User interrupted simulation":
-            status = "interrupted"
-    except KeyboardInterrupt:
-        status = "interrupted"
-    except (SolverFailure, FloatingPointError, RuntimeError, ValueError) as err:
-        status = f"failed: {err}"
-        message = str(err)
-    wall = time.perf_counter() - wall0
-    cpu = time.process_time() - cpu0
-    # the state at the stop (steady, interrupt or failure) is always kept
-    if steady_tr.last is not None and (not storage.times or steady_tr.last[0] > storage.times[-1] + 1e-12):
-        storage.add(steady_tr.last[0], steady_tr.last[1])
-    keep = list(range(len(storage.times)))
-    if old is not None:
-        # the restart state itself is the last record of the old file
-        keep = [i for i, t in enumerate(storage.times) if t > t0 + 1e-12]
-    if not keep and old is None:
-        storage.add(t0, state.data)
-        keep = [len(storage.times) - 1]
-    times = [storage.times[i] for i in keep]
-    states = [storage.states[i] for i in keep]
-    extras = [storage.extras[i] for i in keep] if storage.extras else None
-    bins = [storage.bins[i] for i in keep] if storage.bins else None
-    info = {k: v for k, v in solver.info.items() if isinstance(v, (int, float, str)) and not k.startswith("_")}
-    attrs = {
-        "status": status,
-        "scene_source": scene.text,
-        "scene_sets": json.dumps(list(getattr(scene, "overrides", []))),
-        "transient_version": __version__,
-        "solver": run["solver"],
-        "solver_stats": json.dumps(info, default=str),
-        "wall_time_s": wall,
-        "cpu_time_s": cpu,
-        "t_settled": steady_tr.settled_at if steady_tr.settled_at is not None else -1.0,
-        "mode": scene.mode,
-        "points": K,
-        "restarted_from": str(restart) if restart else "none",
-    }
-    for k, v in scene.material.as_dict().items():
-        attrs[f"material_{k}"] = v
-    for k, v in scene.physics.__dict__.items():
-        attrs[f"physics_{k}"] = v
-    lock_rate = 10.0 * max(scene.physics.eps_shear, 1e-3)
-    ds = None
-    if times:
-        ds = output.dataset(eq, times, states, attrs, profiles=scene.data["output"]["profiles"],
-                            budgets=scene.data["output"]["budgets"], lock_rate=lock_rate, extras=extras,
-                            bins=bins)
-        if old is not None:
-            import xarray as xr
+        ds = netcdf.open_dataset(p)
+    except Exception as e:  # netCDF4/HDF5 raise OSError, xarray ValueError for non-netCDF input
+        raise ParameterError(f"restart file '{p}' is not a readable netCDF file (truncated or another format): "
+                             f"{type(e).__name__}") from None
+    if "scene_source" not in ds.attrs or "time" not in ds.dims or ds.sizes["time"] == 0 or "lnT" not in ds:
+        raise ParameterError(f"restart file '{p}' was not written by a transient run (no scene, state or records)")
+    return ds
 
-            ds = xr.concat([old[list(ds.data_vars)], ds], dim="time", data_vars="all")
-            ds.attrs.update(attrs)
-        if scene.mode == "volume":
-            # N ≥ 0 only: a sample that settles under its own weight below the height H of the
-            # cell (a cold, loose-enough sample) cannot meet the constraint; N then stays at 0
-            # (the operator's lower bound, e^-50 Pa) and the upper plate only grazes it
-            gap = scene.H_target - ds.H
-            ds["gap"] = gap.assign_attrs(units="m", long_name="H_target - H: height of the cell the sample "
-                                         "does not fill (0 while the volume constraint holds)")
-            if float(gap[-1]) > 1e-6 * scene.H_target:
-                ds.attrs["warning"] = (f"the sample does not fill the cell at the end: N = 0 and H is "
-                                       f"{float(gap[-1]):.3g} m below H_target (the upper plate has lost contact; "
-                                       f"a cold sample at this nu_mean settles under its own weight)")
-        locked = float(ds.state_locked.values[-1].mean()) if "state_locked" in ds else 0.0
-        ds.attrs["locked_fraction_final"] = locked
-        if extras is not None:
-            ds.attrs["events"] = json.dumps(eq.events[-200:])
-        elif locked > 0 and "warning" not in ds.attrs:
-            ds.attrs["warning"] = (f"{100 * locked:.0f} % of the cells are locked at the end (shear rate below "
-                                   f"{lock_rate:g} 1/s): below the terminus complete shearing has no steady solution")
-    elif old is not None:
-        ds = old
-        ds.attrs.update(attrs)
-    path = None
-    if out is not None and ds is not None:
-        path = output.write(ds, out)
-        if figure and ds.sizes["time"] > 1:
+
+class Run:
+    """A configured run: scene, model, initial state, solver, trackers and output file.
+
+    Build it with :func:`setup`; :meth:`run` integrates once and returns a :class:`RunResult`.
+    """
+
+    def __init__(self, scene: Scene, out, *, old=None, restart=None, progress=True, figure=True, log=print,
+                 handle_signals=True):
+        self.scene = scene
+        self.out = None if out is None else netcdf.check_writable(out)
+        self.old = old
+        self.restart = restart
+        self.progress = progress
+        self.figure = figure and self.out is not None
+        self.log = log
+        self.handle_signals = handle_signals
+        run = scene.data["run"]
+        self.K = int(run["points"])
+        self.eq = make_model(scene)
+        if run["solver"] == "explicit" and self.eq.n_extra:
+            raise ParameterError("parameter 'run.solver' = 'explicit' cannot integrate a locked layer (its mass is "
+                                 "an extra unknown); use 'bdf' or 'radau'")
+        self.grid = self.eq.grid(self.K)
+        self.t0 = 0.0
+        if old is not None:
+            if old.sizes["cell"] != self.K:
+                raise ParameterError(f"parameter 'run.points' = {self.K} differs from the {old.sizes['cell']} cells "
+                                     f"of the restart file")
+            last = {k: old[k].values[-1] for k in old.data_vars if "time" in old[k].dims}
+            self.t0 = float(old.time.values[-1])
+            self.eq.restore(last)
+            self.state = self.eq.state(self.grid, old.u.values[-1], np.exp(old.lnT.values[-1]))
+        else:
+            self.state = initial_state(scene, self.eq, self.grid)
+        self.t_end = scene.t_end
+        if self.t_end <= self.t0 + 1e-12 * max(1.0, self.t0):
+            raise ParameterError(f"nothing to do: the restart file already reached t = {self.t0:.6g} s "
+                                 f"(run.until/t_max = {self.t_end:.6g} s); raise it with --set run.until=...")
+        self.solver = make_solver(scene, self.eq)
+
+    # ------------------------------------------------------------------------------
+    def _attrs(self, status: str, extra: dict) -> dict:
+        sc = self.scene
+        info = {k: v for k, v in self.solver.info.items() if isinstance(v, (int, float, str)) and not k.startswith("_")}
+        attrs = {"status": status, "scene_source": sc.text, "scene_base": sc.base_text or sc.text,
+                 "scene_sets": json.dumps(list(sc.overrides)),
+                 "transient_version": __version__, "solver": sc.data["run"]["solver"],
+                 "solver_stats": json.dumps(info, default=str), "mode": sc.mode, "points": self.K,
+                 "restarted_from": str(self.restart) if self.restart else "none",
+                 "output_interval": float(sc.data["output"]["interval"])}
+        for k, v in sc.material.as_dict().items():
+            attrs[f"material_{k}"] = v
+        for k, v in sc.physics.__dict__.items():
+            attrs[f"physics_{k}"] = v
+        attrs.update(extra)
+        return attrs
+
+    def _names(self) -> list[str]:
+        o = self.scene.data["output"]
+        from ..models.variables import VARIABLES
+
+        keep = []
+        for k in self.eq.output_variables():
+            g = VARIABLES[k].group
+            if g == "profile" and not o["profiles"]:
+                continue
+            if g == "budget" and not o["budgets"]:
+                continue
+            if g == "coordinate" and not o["profiles"]:
+                continue
+            keep.append(k)
+        return keep
+
+    def run(self) -> RunResult:
+        """Integrate the scene and write its file (and the PNG summary next to it)."""
+        stop.clear()
+        sc = self.scene
+        run, outp = sc.data["run"], sc.data["output"]
+        if math.isfinite(run["wall_limit"]):
+            stop.set_deadline(float(run["wall_limit"]))
+        interval = float(outp["interval"])
+        names = self._names()
+        file = None
+        out_wall = [0.0]
+        if self.out is not None:
+            file = netcdf.RecordFile(self.out, names, self._attrs("incomplete", {}), coords=self.eq.coordinates(self.K))
+            file.discard()  # a stale .part of an earlier run is never continued by accident
+        rec_tr = RecordTracker(self.eq, interval, checkpoint=float(outp["checkpoint"]))
+        if self.old is not None:
+            rec_tr.times.append(self.t0)  # the restart state is the last record of the old file
+            rec_tr.states.append(None)
+            rec_tr.extras.append(None)
+            rec_tr.snapshots.append(None)
+            rec_tr.flushed = 1
+        steady_tr = SteadyStateTracker(self.eq, interval, window=float(run["steady_window"]),
+                                       tol=float(run["steady_tol"]), active=(run["until"] == "steady"))
+
+        def flush(i0, i1):
+            w0 = time.perf_counter()
+            rec = self.eq.records(rec_tr.times[i0:i1], rec_tr.states[i0:i1], rec_tr.extras[i0:i1],
+                                  rec_tr.snapshots[i0:i1])
+            rec["time"] = np.asarray(rec_tr.times[i0:i1])
+            if file is not None:
+                if file.n == 0 and self.old is not None:
+                    file.start_from(self.old)
+                file.append(rec, {"status": f"incomplete: checkpoint at t = {rec_tr.times[i1 - 1]:.6g} s"})
+                for j in range(i0, i1):  # written: the states are no longer needed in memory
+                    rec_tr.states[j] = rec_tr.extras[j] = rec_tr.snapshots[j] = None
+            else:
+                self._mem.append(rec)
+            out_wall[0] += time.perf_counter() - w0
+
+        self._mem = []
+        rec_tr.on_records = flush if file is not None else None
+        trackers = [rec_tr, steady_tr]
+        prog = None
+        if self.progress:
+            prog = ProgressTracker(self.eq, interval, t_end=self.t_end, steady=steady_tr)
+            trackers.append(prog)
+        from pde.solvers import Controller
+
+        ctl = Controller(self.solver, t_range=(self.t0, self.t_end), tracker=trackers)
+        status, message, reason = "finished", "", None
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        announce = stop.announce_stderr if self.handle_signals else None
+        ctl_log = logging.getLogger("pde.solvers.controller")
+        level = ctl_log.level
+        ctl_log.setLevel(logging.ERROR)  # our summary reports the split of the wall time instead
+        import contextlib
+
+        guard = stop.handling_signals(announce) if self.handle_signals else contextlib.nullcontext()
+        with guard:
+            try:
+                ctl.run(self.state)
+                reason = stop.requested()
+                if reason is None and ctl.info.get("stop_reason") == "User interrupted simulation":
+                    reason = "SIGINT"  # a KeyboardInterrupt that py-pde's controller caught itself
+                if steady_tr.settled_at is not None:
+                    status = "steady"
+                elif reason is not None:
+                    status = "interrupted"
+            except Exception as err:  # noqa: BLE001 - whatever stops the integration, the file is written
+                if stop.is_interrupt(err):
+                    status, reason = "interrupted", "SIGINT"
+                else:
+                    status, message = f"failed: {err}", str(err)
+            except KeyboardInterrupt:  # a handler we could not replace (not the main thread)
+                status, reason = "interrupted", "SIGINT"
+            finally:
+                ctl_log.setLevel(level)
+            wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+            if status == "interrupted":
+                t_stop = self.solver.info.get("t_stopped")
+                if t_stop is not None and (not rec_tr.times or t_stop > rec_tr.times[-1]):
+                    rec_tr.add(t_stop, self.state.data)  # the stop state is always kept
+            if len(rec_tr.times) == (1 if self.old is not None else 0):
+                rec_tr.add(self.t0, self.state.data)
+            # the remaining records, the final attributes, the rename
+            prof = ctl.info.get("profiler", {})
+            stepping = float(self.solver.info.get("wall_time_steps", prof.get("solver", 0.0)))
+            tracking = rec_tr.wall + steady_tr.wall + (prog.wall if prog else 0.0)
+            settled = steady_tr.settled_at
+            flush(rec_tr.flushed, len(rec_tr.times)) if rec_tr.flushed < len(rec_tr.times) else None
+            last = self._last_record(file)
+            warnings = self.eq.final_warnings(last, status == "steady") if last is not None else []
+            extra = {"wall_time_s": wall, "cpu_time_s": cpu, "wall_time_stepping_s": stepping,
+                     "wall_time_tracking_s": tracking, "wall_time_output_s": out_wall[0],
+                     "t_settled": settled if settled is not None else -1.0,
+                     "stop_reason": reason or "none", "steady_checks": steady_tr.evaluations}
+            if warnings:
+                extra["warning"] = " | ".join(warnings)
+            if hasattr(self.eq, "events"):
+                extra["events"] = json.dumps(self.eq.events[-200:])
+            attrs = self._attrs(status, extra)
+            files = []
+            if file is not None:
+                w0 = time.perf_counter()
+                path = file.finish(attrs)
+                files.append(path)
+                ds = netcdf.open_dataset(path)
+                out_wall[0] += time.perf_counter() - w0
+            else:
+                path = None
+                ds = self._memory_dataset(names, attrs)
+        if prog is not None:
+            prog.close(self._closing_line(status, reason, ds))
+        if self.figure and ds.sizes["time"] > 1:
             from ..io.figures import summary_figure
 
-            summary_figure(ds, Path(path).with_suffix(".png"))
-    last = ds.isel(time=-1) if ds is not None else None
-    summary = {"status": status, "t_final": float(last.time) if last is not None else t0,
-               "S": float(last.S) if last is not None else math.nan,
-               "N": float(last.N) if last is not None else math.nan,
-               "H": float(last.H) if last is not None else math.nan,
-               "wall_time_s": wall, "steps": info.get("steps"), "message": message}
-    if ds is not None and "warning" in ds.attrs:
-        summary["warning"] = ds.attrs["warning"]
-    return RunResult(ds, path, status, summary)
+            files.append(summary_figure(ds, Path(path).with_suffix(".png")))
+        lastd = ds.isel(time=-1)
+        info = self.solver.info
+        summary = {"status": status, "t_final": float(lastd.time), "S": float(lastd.S), "N": float(lastd.N),
+                   "H": float(lastd.H), "wall_time_s": wall, "stepping_s": stepping, "tracking_s": tracking,
+                   "output_s": out_wall[0], "steps": info.get("steps"), "message": message, "stop_reason": reason}
+        if warnings:
+            summary["warning"] = " | ".join(warnings)
+        return RunResult(ds, path, status, summary, files)
+
+    def _last_record(self, file) -> dict | None:
+        if file is not None:
+            import netCDF4
+
+            with netCDF4.Dataset(file.part) as nc:
+                if nc.dimensions["time"].size == 0:
+                    return None
+                return {k: np.asarray(v[-1]) for k, v in nc.variables.items() if v.dimensions[:1] == ("time",)}
+        if not self._mem:
+            return None
+        return {k: v[-1] for k, v in self._mem[-1].items()}
+
+    def _memory_dataset(self, names, attrs):
+        rec = {k: np.concatenate([np.asarray(m[k]) for m in self._mem]) for k in names + ["time"]}
+        f = netcdf.RecordFile(Path("memory.nc"), names, attrs, coords=self.eq.coordinates(self.K))
+        ok = f._finite_rows(rec, names)
+        rec = {k: v[ok] for k, v in rec.items()}
+        ds = f._dataset(rec)
+        ds.attrs = netcdf.global_attrs(attrs)
+        return ds
+
+    @staticmethod
+    def _closing_line(status, reason, ds) -> str:
+        t = float(ds.time.values[-1])
+        if status == "steady":
+            return f"steady at t = {t:.6g} s"
+        if status == "interrupted":
+            return f"interrupted ({reason}) at t = {t:.6g} s"
+        if status == "finished":
+            return f"finished at t = {t:.6g} s"
+        return f"failed at t = {t:.6g} s"
+
+
+def setup(scene: Scene | None = None, out=None, *, restart=None, sets=(), progress: bool = True,
+          figure: bool = True, log=print, handle_signals: bool = True) -> Run:
+    """A configured :class:`Run` of ``scene`` (a :class:`Scene`; default the package's default
+    scene) writing ``out`` (a ``.nc`` path, or None to keep the result in memory).
+
+    restart: a file of an earlier run (also an incomplete ``.part`` checkpoint); the run
+    continues from its last record with the scene stored in it, ``sets`` (``SECTION.NAME=VALUE``)
+    applied on top, and ``out`` defaults to that file (``X.nc`` for ``X.nc.part``).
+    Bad input raises ParameterError before anything is computed or written.
+    """
+    old = None
+    if restart is not None:
+        old = _read_restart(restart)
+        old_sets = json.loads(old.attrs.get("scene_sets", "[]"))
+        base = old.attrs.get("scene_base") or old.attrs["scene_source"].split("\n\n# overrides from the command line")[0]
+        scene = load_scene(text=base, sets=list(old_sets) + list(sets))
+        if out is None:
+            rp = Path(restart)
+            out = rp.with_name(rp.name[:-5]) if rp.name.endswith(".part") else rp
+    elif scene is None:
+        scene = load_scene(sets=list(sets))
+    elif sets:
+        raise ValueError("sets are applied by load_scene; pass them there")
+    return Run(scene, out, old=old, restart=restart, progress=progress, figure=figure, log=log,
+               handle_signals=handle_signals)
+
+
+def run_scene(scene: Scene, out=None, *, restart=None, progress: bool = True, figure: bool = True,
+              log=print) -> RunResult:
+    """Integrate a scene in time and write its netCDF file (and a PNG summary next to it):
+    ``setup(scene, out, ...).run()``. With ``restart``, ``scene`` may instead be an object
+    whose ``overrides`` (``SECTION.NAME=VALUE`` strings) are applied to the stored scene."""
+    if restart is not None:
+        sets = list(getattr(scene, "overrides", []) or [])
+        return setup(None, out, restart=restart, sets=sets, progress=progress, figure=figure, log=log).run()
+    return setup(scene, out, progress=progress, figure=figure, log=log).run()

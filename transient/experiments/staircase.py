@@ -16,12 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from pde.solvers import Controller
 
-from ..discrete import operator as op
 from ..physics.history import History
-from ..models.locked import LockedLayer, LockedLayerPDE
+from ..models.bins import LockedLayer
+from ..models.locked import LockedLayerPDE
 from ..physics.switches import Physics
 from ..physics.params import Material
-from .run import RecordTracker, SteadyStateTracker
+from ..solve.trackers import RecordTracker, SteadyStateTracker
 from ..solve.steppers import BDFSolver
 
 
@@ -66,8 +66,7 @@ def run_staircase(mat: Material, *, uL_levels, N_levels, physics: Physics | None
     u_prev, N_prev = 0.0, N_levels[0]
     t = 0.0
     eq = LockedLayerPDE(mat, physics, u_L=History.from_table(0.0, "u_L", "m/s"),
-                        N=History.from_table(N_prev, "N", "Pa"), locked=locked, seed=physics.seed,
-                        yield_time=physics.yield_time)
+                        N=History.from_table(N_prev, "N", "Pa"), locked=locked)
     K = points
     grid = eq.grid(K)
     state = eq.state(grid, np.zeros(K), np.full(K, 1e-8))
@@ -77,22 +76,23 @@ def run_staircase(mat: Material, *, uL_levels, N_levels, physics: Physics | None
         eq.N = History.from_table([[t, N_prev], [t + ramp, N]], "N", "Pa", minimum=0.0, strict=True)
         solver = BDFSolver(eq, rtol=rtol)
         rec = RecordTracker(eq, interval=0.05)
-        st = SteadyStateTracker(eq, interval=0.02, window=steady_window, tol=steady_tol)
+        st = SteadyStateTracker(eq, 0.02, window=steady_window, tol=steady_tol)
         wall0 = time.perf_counter()
         state = Controller(solver, t_range=(t, t + ramp + t_level), tracker=[rec, st]).run(state)
         wall = time.perf_counter() - wall0
         t_end = st.settled_at if st.settled_at is not None else t + ramp + t_level
-        for tt, s, m in zip(rec.times, rec.states, rec.extras):
+        for tt, s, x in zip(rec.times, rec.states, rec.extras):
+            m = float(x[0])
             H, De = eq.height(s, tt, m)
-            _, D, _ = eq.evaluate(s, tt, m)
-            for k, v in (("t", tt), ("M_s", m), ("S", -D[op.R_TAU, 0]), ("H", H), ("u_L", eq.u_L(tt)),
+            S = eq.evaluate(s, tt, x).diag.S
+            for k, v in (("t", tt), ("M_s", m), ("S", S), ("H", H), ("u_L", eq.u_L(tt)),
                          ("N", eq.N(tt)), ("Delta", De)):
                 out.series[k].append(v)
         H, De = eq.height(state.data, t_end, eq.M_s)
-        _, D, _ = eq.evaluate(state.data, t_end)
+        S_end = eq.evaluate(state.data, t_end).diag.S
         no_layer = eq.M_s <= 2 * eq.M_seed
         lev = Level(u_L=uL, N=N, t=t_end, settled=st.settled_at is not None,
-                    M_s=0.0 if no_layer else eq.M_s, S=-D[op.R_TAU, 0], Delta=0.0 if no_layer else De, H=H,
+                    M_s=0.0 if no_layer else eq.M_s, S=S_end, Delta=0.0 if no_layer else De, H=H,
                     steps=int(solver.info.get("steps", 0)), wall=wall,
                     branch=branches[i] if branches is not None else "")
         out.levels.append(lev)

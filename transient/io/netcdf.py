@@ -1,251 +1,258 @@
-"""netCDF output (CF style, through xarray and the netCDF4 engine) and reading for restarts.
+"""netCDF files of runs: CF-1.11, written record by record and crash-safe; read back for restarts.
 
-Written atomically: the dataset goes to ``OUT.nc.part`` and is renamed when complete, so a
-crash never leaves a half-written file. Records with a non-finite value are never written;
-the global attribute ``status`` says how the run ended ("steady", "finished",
-"interrupted", "failed: …").
+Layout. Dimensions ``time`` (unlimited), ``cell`` (from the upper plate down), ``face``
+(0 the upper wall, K the lower wall) and, with a locked layer, ``bin``. ``cell`` and
+``face`` are int32 index coordinates marked as a vertical axis (``positive = "down"``);
+the heights of the centres ``y`` (time, cell) and of the faces ``y_face`` (time, face)
+are auxiliary coordinates, so profiles plot against height (``ds.u.isel(time=-1).plot(y="y")``).
 
-Budgets (every record, exact to round-off): dPdt = F_lower + F_upper and dEdt = Q_heat −
-Q_diss + Q_comp + q_lower + q_upper for a layer of fixed mass. With a locked layer P_x and
-E_PT are those of the shear layer (mass M_layer, cells of M_layer/K), dPdt and dEdt their
-true time derivatives including the change of the cell mass, and the mass crossing the
-interface adds P_remap and E_remap (``LOCKED_SERIES``; derivation in
-:meth:`transient.locked.LockedLayerPDE.budgets`). The whole sample (locked layer moving with
-the lower plate included) has P_sample with dP_sample_dt = F_plate + F_upper, F_plate the
-force of the lower plate on the locked layer. Mass: M_layer + M_locked = M_T (``mass_defect``).
+Time. CF requires ``<unit> since <epoch>`` for a time coordinate, and simulation time has
+no calendar date. The file says ``seconds since 1970-01-01 00:00:00`` (the conventional
+epoch; t = 0 is the start of the run), which keeps it CF-exact for every CF tool. Plain
+``xarray.open_dataset`` therefore decodes ``time`` into datetimes from 1970-01-01;
+:func:`open_dataset` (and ``xarray.open_dataset(path, decode_times=False)``) gives it in
+seconds, as floats, so that ``ds.sel(time=0.5)`` finds the record of t = 0.5 s (record
+times are exact decimal multiples of the output interval).
+
+Crash safety. Records go to ``OUT.nc.part`` at checkpoints (every ``checkpoint`` seconds of
+wall time): a checkpoint copies the last complete ``.part`` to a scratch file, appends the
+new records along the unlimited ``time`` dimension, closes it and renames it over the
+``.part`` — so the ``.part`` on disk is always a complete, closed netCDF file, whatever
+kills the process. It is marked ``status = "incomplete: checkpoint at t = …"``, opens with
+xarray, holds no NaN, and ``--restart OUT.nc.part`` continues it. Only when the run ends is
+it renamed to ``OUT.nc``; until then an earlier ``OUT.nc`` stays untouched. Records with a
+non-finite value are never written.
 """
 
 from __future__ import annotations
 
+import datetime
 import json
 import os
+import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from .. import __version__
-from ..discrete import operator as op
+from ..models.variables import VARIABLES
 
-SERIES = {
-    "S": ("Pa", "shear stress on the upper plate"),
-    "N": ("Pa", "normal load on the upper plate"),
-    "H": ("m", "height of the sample"),
-    "u_L": ("m s-1", "lower-plate speed"),
-    "M_s": ("kg m-2", "shearing mass per unit area (M_T when all shears)"),
-    "Delta": ("m", "shear-layer thickness"),
-    "slip_upper": ("m s-1", "slip velocity at the upper plate, u_w - 0"),
-    "slip_lower": ("m s-1", "slip velocity at the lower plate, u_L - u_w"),
-    "P_x": ("kg m-1 s-1", "x-momentum per unit area of the shear layer (the whole sample without a locked layer)"),
-    "dPdt": ("Pa", "time derivative of P_x (with a locked layer including the change of the cell mass M_layer/K)"),
-    "F_lower": ("Pa", "x-force per unit area of the lower wall of the shear layer on it "
-                      "(the lower plate, or the surface of the locked layer)"),
-    "F_upper": ("Pa", "x-force per unit area of the upper plate on the sample"),
-    "E_PT": ("J m-2", "pseudo-thermal energy per unit area, sum of (3/2) T dm over the shear layer"),
-    "dEdt": ("W m-2", "time derivative of E_PT (with a locked layer including the change of the cell mass M_layer/K)"),
-    "Q_heat": ("W m-2", "collisional shear work (PT source)"),
-    "Q_diss": ("W m-2", "collisional dissipation (PT sink)"),
-    "Q_comp": ("W m-2", "compression work of the collisional pressure"),
-    "q_lower": ("W m-2", "PT flux from the lower wall of the shear layer into it (the lower plate, or the locked layer)"),
-    "q_upper": ("W m-2", "PT flux from the upper wall into the sample"),
-}
-# only with a locked layer (exact identities: see transient.locked.LockedLayerPDE.budgets)
-LOCKED_SERIES = {
-    "M_s_dot": ("kg m-2 s-1", "rate of change of the shear-layer mass M_layer (yield > 0, redeposition < 0)"),
-    "P_remap": ("Pa", "x-momentum carried into the shear layer by the mass crossing the interface"),
-    "E_remap": ("W m-2", "pseudo-thermal energy carried into the shear layer by the mass crossing the interface"),
-    "P_sample": ("kg m-1 s-1", "x-momentum per unit area of the whole sample: shear layer plus locked layer "
-                               "moving with the lower plate"),
-    "dP_sample_dt": ("Pa", "time derivative of P_sample"),
-    "F_plate": ("Pa", "x-force per unit area of the lower plate on the sample (on the locked layer)"),
-}
-MASS_SERIES = {
-    "M_locked": ("kg m-2", "mass of the locked layer, summed over the locked bins below the interface"),
-    "mass_defect": ("kg m-2", "M_layer + M_locked - M_T (zero to round-off: mass is exact)"),
-}
-BUDGET_COMMENTS = {
-    "dPdt": "dPdt = F_lower + F_upper (+ P_remap with a locked layer), exact to round-off at every record",
-    "dEdt": "dEdt = Q_heat - Q_diss + Q_comp + q_lower + q_upper (+ E_remap with a locked layer), exact to round-off",
-    "dP_sample_dt": "dP_sample_dt = F_plate + F_upper; F_plate = F_lower + M_s_dot (u_in - u_L) + "
-                    "(M_T - M_layer) du_L/dt, u_in = u_L on yield, the bottom cell's u on redeposition",
-    "P_remap": "M_s_dot times the upwind velocity at the interface: u_L on yield, the bottom cell's u on redeposition",
-    "E_remap": "1.5 M_s_dot times the upwind T at the interface: T_in on yield, the bottom cell's T on redeposition",
-}
-
-PROFILES = {
-    "u": ("m s-1", "velocity", "cell"),
-    "T": ("m2 s-2", "granular temperature", "cell"),
-    "nu": ("1", "solids fraction", "cell"),
-    "y": ("m", "height of the cell centre above the lower plate", "cell"),
-    "p_c": ("Pa", "collisional pressure", "cell"),
-    "N_f": ("Pa", "frictional normal stress", "cell"),
-    "sigma_yy": ("Pa", "total normal stress", "cell"),
-    "tau": ("Pa", "shear stress tau_xy (negative in forward shear)", "face"),
-    "tau_c": ("Pa", "collisional part of tau_xy, mu_c du/dy", "face"),
-    "tau_f": ("Pa", "frictional part of tau_xy, N_f sin(phi) sgn(du/dy)", "face"),
-    "q": ("W m-2", "upward pseudo-thermal energy flux", "face"),
-    "dudy": ("s-1", "shear rate du/dy", "face"),
-    "state_locked": ("1", "1 where the cell is locked (not shearing), else 0", "cell"),
-}
-BINS = {
-    "bin_state": ("1", "state of the sample material: 0 shearing, 1 locked as prepared, 2 redeposited, 3 compacted"),
-    "bin_nu": ("1", "solids fraction at which the material is locked (0 where it shears)"),
-}
+TIME_UNITS = "seconds since 1970-01-01 00:00:00"
+FORMAT_VERSION = 2
+ZLIB = {"zlib": True, "complevel": 4, "shuffle": True}
 
 
-def records(eq, times, states, *, lock_rate: float, extras=None, bins=None) -> dict:
-    """Evaluate series and profiles at the stored (t, state) pairs of a run.
+def _clean_attr(v):
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    if isinstance(v, str):
+        return v
+    if v is None:
+        return "none"
+    return json.dumps(v, default=str)
 
-    extras: the layer mass M_s (kg/m²) per record for a run with a locked layer; then
-    heights include the locked layer, M_s ≤ 2 M_seed counts as no shear layer, and
-    ``M_layer`` holds the raw layer mass (seed included). The budgets then come from
-    :meth:`~transient.locked.LockedLayerPDE.budgets` (with the mass crossing the interface,
-    ``LOCKED_SERIES``), evaluated with the locked bins as they were at each record, and
-    ``M_locked`` is summed over the bin snapshot ``bins`` (per record (state, ν)).
+
+def global_attrs(attrs: dict, title: str = "transient: sheared granular layer (Johnson & Jackson 1987)") -> dict:
+    """CF global attributes plus the run's own (values made netCDF-safe)."""
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    out = {"Conventions": "CF-1.11", "title": title, "institution": "transient", "source": f"transient {__version__}",
+           "history": f"{now} written by transient {__version__}: {' '.join(sys.argv) or 'python'}",
+           "references": "Johnson, P. C. & Jackson, R. 1987 Frictional-collisional constitutive relations for "
+                         "granular materials, with application to plane shearing. J. Fluid Mech. 176, 67-93",
+           "comment": "model statement: docs/model.md of the transient repository",
+           "transient_format": FORMAT_VERSION}
+    out.update(attrs)
+    return {k: _clean_attr(v) for k, v in out.items()}
+
+
+def _time_attrs() -> dict:
+    return {"units": TIME_UNITS, "calendar": "standard", "units_metadata": "leap_seconds: none",
+            "standard_name": "time", "long_name": "time since the start of the run", "axis": "T"}
+
+
+def _index_coord(n: int, long_name: str) -> tuple:
+    return (np.arange(n, dtype=np.int32), {"long_name": long_name, "units": "1", "axis": "Z", "positive": "down"})
+
+
+class RecordFile:
+    """A run file written record by record; see the module docstring.
+
+    ``names``: the output variables (keys of :data:`~transient.models.variables.VARIABLES`)
+    in the records given to :meth:`append`; ``attrs``: global attributes; ``checkpoint``
+    only documents the interval in the file. Call :meth:`append` with the records of each
+    checkpoint and :meth:`finish` once at the end.
     """
-    K = states[0].shape[1]
-    keys = list(SERIES) + list(PROFILES) + ["M_layer"]
-    if extras is not None:
-        keys += list(LOCKED_SERIES) + list(MASS_SERIES)
-        # the bins as the rates saw them at each record: redeposition and compaction later
-        # in the run change the strength below the interface
-        seen = eq.locked.as_of(times)
-    out = {k: [] for k in keys}
-    for i, (t, s) in enumerate(zip(times, states)):
-        if extras is not None:
-            M_lay = float(extras[i])
-            bud, rates, D, ok = eq.budgets(s, t, M_lay, seen[i])
-            dm = M_lay / K
-            snap = bins[i][1] if bins is not None else None
-            H_lock = eq.locked.height_below(M_lay, snap)
-            M_lock = eq.locked.mass_locked(M_lay, snap)
+
+    def __init__(self, path: str | Path, names: list[str], attrs: dict, *, coords: dict | None = None):
+        self.path = Path(path)
+        self.part = self.path.with_name(self.path.name + ".part")
+        self.scratch = self.path.with_name(self.path.name + ".part.tmp")
+        self.names = list(names)
+        self.attrs = dict(attrs)
+        self.coords = coords or {}
+        self.n = 0
+        self.dropped = 0
+        self.last_t = None
+
+    # ------------------------------------------------------------------------------
+    def _dataset(self, rec: dict):
+        import xarray as xr
+
+        t = np.asarray(rec["time"], float)
+        data_vars, coords = {}, {"time": ("time", t, _time_attrs())}
+        sizes = {}
+        for k in self.names:
+            v = VARIABLES[k]
+            arr = np.asarray(rec[k], float)
+            dims = ("time",) + v.dims
+            for dname, n in zip(v.dims, arr.shape[1:]):
+                sizes[dname] = n
+            attrs = {"units": v.units, "long_name": v.long_name}
+            if v.comment:
+                attrs["comment"] = v.comment
+            if v.group == "coordinate":
+                coords[k] = (dims, arr, attrs)
+            else:
+                data_vars[k] = (dims, arr, attrs)
+        if "cell" in sizes:
+            coords["cell"] = ("cell",) + _index_coord(sizes["cell"], "cell index from the upper plate down")
+        if "face" in sizes:
+            coords["face"] = ("face",) + _index_coord(sizes["face"], "face index, 0 = upper wall, K = lower wall")
+        if "bin" in sizes:
+            coords["bin"] = ("bin",) + _index_coord(sizes["bin"], "locked-layer bin index from the upper plate down")
+        for k, (dims, arr, attrs) in self.coords.items():
+            coords[k] = (dims, arr, attrs)
+        ds = xr.Dataset(data_vars, coords=coords)
+        ds.attrs = global_attrs(self.attrs)
+        return ds
+
+    def _encoding(self, ds) -> dict:
+        enc = {"time": {"dtype": "f8", "_FillValue": None, "chunksizes": (1024,)}}
+        for k, v in ds.variables.items():
+            if k == "time":
+                continue
+            if k in ("cell", "face", "bin"):
+                enc[k] = {"dtype": "i4", "_FillValue": None}
+                continue
+            e = {"dtype": "f8", "_FillValue": None, **ZLIB}
+            if v.dims and v.dims[0] == "time":
+                other = tuple(ds.sizes[d] for d in v.dims[1:])
+                # about 64 kB per chunk: whole profiles, a few hundred records
+                nt = max(1, min(4096, 8192 // max(1, int(np.prod(other)) if other else 1)))
+                e["chunksizes"] = (nt,) + other
+            enc[k] = e
+        return enc
+
+    @staticmethod
+    def _finite_rows(rec: dict, names) -> np.ndarray:
+        n = len(rec["time"])
+        ok = np.ones(n, bool)
+        for k in names:
+            a = np.asarray(rec[k], float).reshape(n, -1)
+            ok &= np.all(np.isfinite(a), axis=1)
+        return ok
+
+    def append(self, rec: dict, attrs: dict | None = None) -> None:
+        """Append records (name → array with a leading record axis, and ``time`` in s) and
+        update the global attributes; the ``.part`` file is replaced atomically."""
+        if attrs:
+            self.attrs.update(attrs)
+        n = len(rec["time"])
+        if n:
+            ok = self._finite_rows(rec, self.names)
+            if not np.all(ok):
+                self.dropped += int(np.count_nonzero(~ok))
+                rec = {k: (np.asarray(v)[ok] if np.ndim(v) and len(v) == n else v) for k, v in rec.items()}
+                n = int(np.count_nonzero(ok))
+        if self.dropped:
+            self.attrs["dropped_nonfinite_records"] = self.dropped
+        self.part.parent.mkdir(parents=True, exist_ok=True)
+        if self.n == 0 and not self.part.exists():
+            if n == 0:
+                return
+            ds = self._dataset(rec)
+            ds.to_netcdf(self.scratch, engine="netcdf4", unlimited_dims=["time"], encoding=self._encoding(ds))
         else:
-            M_lay = eq.M
-            rates, D, ok = eq.evaluate(s, t)
-            dm = eq.M / K
-            H_lock = 0.0
-            Tdot = rates[1] * D[op.R_T, :K]
-            bud = {"P_x": dm * np.sum(s[0]), "dPdt": dm * np.sum(rates[0]),
-                   "F_lower": -D[op.R_TAU, K], "F_upper": D[op.R_TAU, 0],
-                   "E_PT": 1.5 * dm * np.sum(D[op.R_T, :K]), "dEdt": 1.5 * dm * np.sum(Tdot),
-                   "Q_heat": np.sum(D[op.R_HEAT, :K]), "Q_diss": np.sum(D[op.R_DISS, :K]),
-                   "Q_comp": np.sum(D[op.R_COMP, :K]), "q_lower": D[op.R_Q, K], "q_upper": -D[op.R_Q, 0]}
-        sc = D[op.R_SCAL]
-        gam = D[op.R_GAMMA, : K + 1]
-        if extras is not None:
-            locked = np.zeros(K, bool)  # the layer shears; the locked layer is in the bins
-            no_layer = M_lay <= 2.0 * eq.M_seed
-            M_s = 0.0 if no_layer else M_lay
-            Delta = 0.0 if no_layer else sc[op.S_H]
-        else:
-            locked = (np.abs(gam[:-1]) < lock_rate) & (np.abs(gam[1:]) < lock_rate)
-            M_s = dm * np.count_nonzero(~locked)
-            Delta = float(np.sum(dm / (eq.mat.rho_p * D[op.R_NU, :K][~locked])))
-        vals = {
-            "S": -D[op.R_TAU, 0], "N": sc[op.S_N], "H": sc[op.S_H] + H_lock, "u_L": eq.u_L(t),
-            "M_s": M_s, "Delta": Delta, "M_layer": M_lay,
-            "slip_upper": sc[op.S_UWT], "slip_lower": eq.u_L(t) - sc[op.S_UWB],
-            **bud,
-            "u": s[0].copy(), "T": D[op.R_T, :K].copy(), "nu": D[op.R_NU, :K].copy(),
-            "y": D[op.R_Y, :K] + H_lock, "p_c": D[op.R_PC, :K].copy(), "N_f": D[op.R_NF, :K].copy(),
-            "sigma_yy": sc[op.S_N] + eq.P[op.GRAV] * (np.arange(K) + 0.5) * dm,
-            "tau": D[op.R_TAU, : K + 1].copy(),
-            "tau_c": D[op.R_TAU, : K + 1] - D[op.R_TAUF, : K + 1], "tau_f": D[op.R_TAUF, : K + 1].copy(), "q": D[op.R_Q, : K + 1].copy(), "dudy": gam.copy(),
-            "state_locked": locked.astype(float),
-        }
-        if extras is not None:
-            vals["M_locked"] = M_lock
-            vals["mass_defect"] = (M_lay + M_lock) - eq.mat.M_T
-        for k, v in vals.items():
-            if k in out:
-                out[k].append(v)
-    return {k: np.asarray(v, float) for k, v in out.items()}
+            import netCDF4
+
+            shutil.copyfile(self.part, self.scratch)
+            with netCDF4.Dataset(self.scratch, "a") as nc:
+                i0 = nc.dimensions["time"].size
+                if n:
+                    nc.variables["time"][i0:i0 + n] = np.asarray(rec["time"], float)
+                    for k in self.names:
+                        nc.variables[k][i0:i0 + n, ...] = np.asarray(rec[k], float)
+                for k, v in global_attrs(self.attrs).items():
+                    if k != "history" or "history" not in nc.ncattrs():
+                        nc.setncattr(k, v)
+        os.replace(self.scratch, self.part)
+        self.n += n
+        if n:
+            self.last_t = float(np.asarray(rec["time"])[-1])
+
+    def start_from(self, ds) -> None:
+        """Begin the file with the records of an earlier run (a restart), rewritten in this format."""
+        rec = {"time": ds.time.values.astype(float)}
+        for k in self.names:
+            if k in ds.variables:
+                rec[k] = ds[k].values
+            else:
+                raise ValueError(f"the restart file has no variable '{k}'")
+        self.append(rec)
+
+    def finish(self, attrs: dict | None = None) -> Path:
+        """Write the final attributes and rename ``OUT.nc.part`` to ``OUT.nc``."""
+        self.append({"time": np.empty(0)}, attrs)
+        os.replace(self.part, self.path)
+        return self.path
+
+    def discard(self) -> None:
+        """Remove the scratch and partial files (nothing was recorded)."""
+        for p in (self.scratch, self.part):
+            try:
+                p.unlink()
+            except FileNotFoundError:
+                pass
 
 
-def dataset(eq, times, states, attrs: dict, *, profiles: bool = True, budgets: bool = True,
-            lock_rate: float = 0.5, extras=None, bins=None) -> xr.Dataset:
-    """CF-style dataset of a run: series against time, profiles against (time, cell|face);
-    with a locked layer also the per-bin state and locked density (dimension ``bin``)."""
-    K = states[0].shape[1]
-    rec = records(eq, times, states, lock_rate=lock_rate, extras=extras, bins=bins)
-    dm = eq.M / K
-    coords = {
-        "time": ("time", np.asarray(times, float), {"units": "s", "long_name": "time", "standard_name": "time"}),
-        "cell": ("cell", np.arange(K), {"units": "1", "long_name": "cell index from the upper plate down"}),
-        "face": ("face", np.arange(K + 1), {"units": "1", "long_name": "face index, 0 = upper wall, K = lower wall"}),
-        "m": ("cell", (np.arange(K) + 0.5) * dm, {"units": "kg m-2", "long_name": "mass coordinate (mass above the cell centre)"}),
-    }
-    data_vars = {}
-    budget_keys = {"P_x", "dPdt", "F_lower", "F_upper", "E_PT", "dEdt", "Q_heat", "Q_diss", "Q_comp", "q_lower",
-                   "q_upper"} | set(LOCKED_SERIES)
-    series = dict(SERIES)
-    if extras is not None:
-        series.update(LOCKED_SERIES)
-        series.update(MASS_SERIES)
-    for k, (unit, name) in series.items():
-        if not budgets and k in budget_keys:
-            continue
-        attrs_k = {"units": unit, "long_name": name}
-        if k in BUDGET_COMMENTS and (extras is not None or k in ("dPdt", "dEdt")):
-            attrs_k["comment"] = BUDGET_COMMENTS[k]
-        data_vars[k] = ("time", rec[k], attrs_k)
-    for k, (unit, name, dim) in PROFILES.items():
-        if not profiles and k not in ("u", "T"):
-            continue
-        data_vars[k] = (("time", dim), rec[k], {"units": unit, "long_name": name})
-    # exact state for restarts (ln T is the integrated variable)
-    data_vars["lnT"] = (("time", "cell"), np.asarray([s[1] for s in states]),
-                        {"units": "1", "long_name": "natural log of T in m2 s-2 (integrated state)"})
-    if extras is not None:
-        data_vars["M_layer"] = ("time", rec["M_layer"], {"units": "kg m-2", "long_name": "mass of the shear layer including the seed (integrated state)"})
-        nb = bins[0][0].size
-        coords["m_bin"] = ("bin", (np.arange(nb) + 0.5) * eq.M / nb, {"units": "kg m-2", "long_name": "mass coordinate of the locked-layer bins"})
-        for k, (unit, name) in BINS.items():
-            j = 0 if k == "bin_state" else 1
-            data_vars[k] = (("time", "bin"), np.asarray([b[j] for b in bins]), {"units": unit, "long_name": name})
-        coords["m"] = ("cell", (np.arange(K) + 0.5) / K, {"units": "1", "long_name": "normalised mass coordinate of the shear layer, m/M_layer"})
-    ds = xr.Dataset(data_vars=data_vars, coords=coords)
-    ds.attrs.update({"Conventions": "CF-1.8", "title": "transient: sheared granular layer (Johnson & Jackson 1987)",
-                     "source": f"transient {__version__}"})
-    ds.attrs.update(attrs)
-    return ds
+def open_dataset(path: str | Path):
+    """Open a run file fully into memory with ``time`` in seconds since the start of the run
+    (floats, so ``ds.sel(time=0.5)`` works); the file is closed afterwards."""
+    import xarray as xr
 
-
-def _clean_attrs(attrs: dict) -> dict:
-    out = {}
-    for k, v in attrs.items():
-        if isinstance(v, bool):
-            out[k] = int(v)
-        elif isinstance(v, (int, float, str, np.integer, np.floating)):
-            out[k] = v
-        elif v is None:
-            out[k] = "none"
-        else:
-            out[k] = json.dumps(v, default=str)
-    return out
-
-
-def write(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write atomically (``.part`` then rename). Non-finite records are dropped first."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    finite = np.ones(ds.sizes["time"], bool)
-    for v in ds.data_vars.values():
-        arr = np.asarray(v.values, float)
-        finite &= np.all(np.isfinite(arr.reshape(arr.shape[0], -1)), axis=1)
-    if not np.all(finite):
-        ds = ds.isel(time=np.where(finite)[0])
-        ds.attrs["dropped_nonfinite_records"] = int(np.count_nonzero(~finite))
-        if not str(ds.attrs.get("status", "")).startswith("failed"):
-            ds.attrs["status"] = "incomplete: non-finite records dropped"
-    ds.attrs = _clean_attrs(ds.attrs)
-    tmp = path.with_name(path.name + ".part")
-    ds.to_netcdf(tmp, engine="netcdf4")
-    os.replace(tmp, path)
-    return path
-
-
-def read(path: str | Path) -> xr.Dataset:
-    """Open a run file fully into memory (the file is closed afterwards)."""
-    with xr.open_dataset(path, engine="netcdf4") as ds:
+    with xr.open_dataset(path, engine="netcdf4", decode_times=False) as ds:
         return ds.load()
+
+
+read = open_dataset
+
+
+def check_writable(path: str | Path) -> Path:
+    """Check, before a run starts, that its data file can be written: a ``.nc`` name whose
+    directory exists (it is made if missing) and takes a new file (probed by creating and
+    removing one). Raises ParameterError naming the path."""
+    import tempfile
+
+    from ..physics.params import ParameterError
+
+    p = Path(path)
+    if p.suffix != ".nc":
+        raise ParameterError(f"output path '{p}' must end in .nc (the netCDF data file; the summary figure goes "
+                             f"next to it as .png)")
+    if p.is_dir():
+        raise ParameterError(f"output path '{p}' is a directory, not a file")
+    parent = p.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=parent, prefix=".transient-probe-"):
+            pass
+    except OSError as e:
+        raise ParameterError(f"output path '{p}' cannot be written: {e.strerror or e}") from None
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ParameterError(f"output path '{p}' exists and is not writable")
+    return p

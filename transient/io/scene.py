@@ -1,13 +1,13 @@
 """Scenes: a configured run, read from TOML. The schema (all SI, angles in degrees)::
 
     [material]   preset = "glass" | "polystyrene" | "glass-fr100" | "polystyrene-fr100" | "glass-fig6"
-                 and any parameter of transient.params.Material as an override (e_w = 0.9, …)
+                 and any parameter of transient.physics.params.Material as an override (e_w = 0.9, …)
     [cell]       mode = "load" | "volume";  N = load in Pa (load mode; first guess in volume mode);
                  H = height in m, or nu_mean = mean solids fraction (volume mode)
     [initial]    state = "rest" | "steady";  T = granular temperature at rest, m²/s² (default 1e-8)
                  ("steady": the steady solver's solution at u_L(0), N(0));
                  preparation = "none" (complete shearing) | "overconsolidated" | "loose" |
-                 "profile": a locked sample that yields (transient.locked), with
+                 "profile": a locked sample that yields (transient.models.locked), with
                  nu1 = its uniform solids fraction (default: the material's nu1 = 0.58) or
                  profile = [[m/M_T, nu], …] (m from the upper plate); bins = resolution of
                  the locked layer (1000)
@@ -18,39 +18,50 @@
                  yield_time (s, 0.01), seed (fraction of M_T, 2e-3): interface law of partial shearing
                  source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
     [run]        until = "steady" | time in s;  t_max = cap in s when until = "steady" (60);
-                 points = cells (64);  solver = "bdf" | "radau" | "explicit";
+                 points = cells (64, 3 … 2048);  solver = "bdf" | "radau" | "explicit";
                  rtol (1e-6), atol_u (m/s, 1e-8), atol_lnT (1e-6);
-                 steady_tol (1e-7), steady_window (s, 0.5), check_interval (s, 0.02)
-    [output]     interval = s between stored states (0.05);  profiles = true|false;
-                 budgets = true|false
+                 steady_tol (1e-7), steady_window (s, 0.5);
+                 wall_limit = wall-time limit in s (none by default): the run then stops as
+                 interrupted, with what it computed written
+    [output]     interval = s between stored records (0.05; records at exact multiples);
+                 profiles = true|false;  budgets = true|false;
+                 checkpoint = s of wall time between crash-safe writes of the records (30)
 
 Steady criterion: the run is settled when S (load mode) or N (volume mode), H, both
-wall slips, the PT energy (3/2) Σ Δm T (and the layer mass M_s) have each changed by less than ``steady_tol`` (relative to |S|, |N|, H,
-u_L, the PT energy and M_T) over the last ``steady_window`` seconds, checked every ``check_interval``. Raw
-rates of change are not used: at the integrator tolerance they are noise.
+wall slips, the PT energy (3/2) Σ Δm T (and the layer mass M_s) have each changed by less
+than ``steady_tol`` (relative to |S|, |N|, H, u_L, the PT energy and M_T) over the last
+``steady_window`` seconds, checked at every record once the driving has stopped changing.
+Raw rates of change are not used: at the integrator tolerance they are noise.
+
+Every number is checked when the scene is read: it must be a finite number in its allowed
+range (the error names the parameter and the range). A scene in which nothing drives the
+sample (u_L ≡ 0 and N constant, from rest) is refused: it would only let T decay.
 """
 
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..physics.history import History
-from ..physics.switches import Physics
 from ..physics.params import Material, ParameterError, material
+from ..physics.switches import Physics
+
+MAX_POINTS = 2048
 
 DEFAULTS: dict = {
     "material": {"preset": "glass"},
     "cell": {"mode": "load", "N": 1000.0},
-    "initial": {"state": "rest", "T": 1e-8, "preparation": "none"},
+    "initial": {"state": "rest", "T": 1e-8, "preparation": "none", "bins": 1000},
     "history": {},
     "physics": {},
     "run": {"until": "steady", "t_max": 60.0, "points": 64, "solver": "bdf", "rtol": 1e-6,
             "atol_u": 1e-8, "atol_lnT": 1e-6, "steady_tol": 1e-7, "steady_window": 0.5,
-            "check_interval": 0.02},
-    "output": {"interval": 0.05, "profiles": True, "budgets": True},
+            "wall_limit": math.inf},
+    "output": {"interval": 0.05, "profiles": True, "budgets": True, "checkpoint": 30.0},
 }
 
 ALLOWED = {
@@ -63,8 +74,62 @@ ALLOWED = {
     "output": set(DEFAULTS["output"]),
 }
 
+#: numeric scene entries: (section, key) → (low, high, low inclusive, high inclusive, unit)
+RANGES = {
+    ("cell", "N"): (0.0, 1e9, False, True, "Pa"),
+    ("cell", "H"): (0.0, 1e3, False, True, "m"),
+    ("initial", "T"): (0.0, 1e6, False, True, "m2 s-2"),
+    ("initial", "bins"): (10, 1_000_000, True, True, ""),
+    ("run", "until"): (0.0, 1e9, False, True, "s"),
+    ("run", "t_max"): (0.0, 1e9, False, True, "s"),
+    ("run", "points"): (3, MAX_POINTS, True, True, ""),
+    ("run", "rtol"): (1e-13, 0.1, True, True, ""),
+    ("run", "atol_u"): (1e-16, 1.0, True, True, "m s-1"),
+    ("run", "atol_lnT"): (1e-14, 1.0, True, True, ""),
+    ("run", "steady_tol"): (1e-14, 1e-2, True, True, ""),
+    ("run", "steady_window"): (0.0, 1e6, False, True, "s"),
+    ("run", "wall_limit"): (0.0, math.inf, False, True, "s"),
+    ("output", "interval"): (0.0, 1e6, False, True, "s"),
+    ("output", "checkpoint"): (0.0, 3600.0, False, True, "s"),
+}
+INTEGER = {("initial", "bins"), ("run", "points")}
+BOOLEAN = {("output", "profiles"), ("output", "budgets")}
+
 DEFAULT_SCENE = Path(__file__).resolve().parents[1] / "scenes" / "default.toml"
 SOLVERS = ("bdf", "radau", "explicit")
+
+
+def _range_text(lo, hi, lo_in, hi_in, unit) -> str:
+    u = f" {unit}" if unit else ""
+    left = "[" if lo_in else "("
+    right = "]" if hi_in else ")"
+    if hi == math.inf:
+        return f"{'>=' if lo_in else '>'} {lo:g}{u}"
+    return f"{left}{lo:g}, {hi:g}{right}{u}"
+
+
+def _check_number(sec: str, key: str, v, default_given: bool = False):
+    lo, hi, lo_in, hi_in, unit = RANGES[(sec, key)]
+    text = _range_text(lo, hi, lo_in, hi_in, unit)
+    name = f"{sec}.{key}"
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ParameterError(f"parameter '{name}' = {v!r} must be a number in {text}")
+    if (sec, key) in INTEGER and not float(v).is_integer():
+        raise ParameterError(f"parameter '{name}' = {v!r} must be an integer in {text}")
+    if not math.isfinite(v) and not (default_given and v == math.inf and hi == math.inf):
+        raise ParameterError(f"parameter '{name}' = {v!r} must be finite, in {text}")
+    ok = (v >= lo if lo_in else v > lo) and (v <= hi if hi_in else v < hi)
+    if not ok:
+        raise ParameterError(f"parameter '{name}' = {v!r} is outside the allowed range {text}")
+
+
+def _check_finite_tree(sec: str, key: str, v) -> None:
+    """Any float anywhere (tables of histories and profiles included) must be finite."""
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ParameterError(f"parameter '{sec}.{key}' contains {v!r}: every number must be finite")
+    if isinstance(v, (list, tuple)):
+        for x in v:
+            _check_finite_tree(sec, key, x)
 
 
 @dataclass
@@ -77,34 +142,56 @@ class Scene:
     physics: Physics = field(init=False)
     u_L: History = field(init=False)
     N: History = field(init=False)
+    overrides: list = field(default_factory=list)
+    base_text: str = ""  # the TOML before the overrides
 
     def __post_init__(self):
         d = self.data
         for sec, keys in d.items():
             if sec not in ALLOWED:
                 raise ParameterError(f"unknown scene section [{sec}]; known: {', '.join(ALLOWED)}")
+            if not isinstance(keys, dict):
+                raise ParameterError(f"scene entry '{sec}' must be a [section]")
             if ALLOWED[sec] is not None:
                 for k in keys:
                     if k not in ALLOWED[sec]:
                         raise ParameterError(
                             f"unknown parameter '{sec}.{k}'; known in [{sec}]: {', '.join(sorted(ALLOWED[sec]))}")
+            for k, v in keys.items():
+                if not (sec, k) in RANGES:
+                    _check_finite_tree(sec, k, v)
+        for (sec, key) in RANGES:
+            if key in d.get(sec, {}):
+                v = d[sec][key]
+                if sec == "run" and key == "until" and v == "steady":
+                    continue
+                _check_number(sec, key, v, default_given=(v is DEFAULTS.get(sec, {}).get(key)))
+        for (sec, key) in BOOLEAN:
+            if not isinstance(d[sec][key], bool):
+                raise ParameterError(f"parameter '{sec}.{key}' = {d[sec][key]!r} must be true or false")
         m = dict(d["material"])
         preset = m.pop("preset", "glass")
+        if "name" in m:
+            raise ParameterError("parameter 'material.name' cannot be set: choose a preset with 'material.preset'")
         self.material = material(preset, **m)
-        self.physics = Physics(**d["physics"])
+        try:
+            self.physics = Physics(**d["physics"])
+        except TypeError as e:
+            raise ParameterError(f"parameter in [physics]: {e}") from None
         c = d["cell"]
         if c["mode"] not in ("load", "volume"):
             raise ParameterError(f"parameter 'cell.mode' = {c['mode']!r} is not one of 'load', 'volume'")
-        if c["mode"] == "volume":
-            if ("H" in c) == ("nu_mean" in c):
-                raise ParameterError("volume mode needs exactly one of 'cell.H' (m) or 'cell.nu_mean'")
-            if "nu_mean" in c and not 0 < c["nu_mean"] < self.material.nu0:
-                raise ParameterError(f"parameter 'cell.nu_mean' = {c['nu_mean']!r} is outside the allowed range (0, nu0 = {self.material.nu0})")
-            if "H" in c and not c["H"] > 0:
-                raise ParameterError(f"parameter 'cell.H' = {c['H']!r} m is outside the allowed range > 0")
+        if "nu_mean" in c:
+            v = c["nu_mean"]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < self.material.nu0:
+                raise ParameterError(f"parameter 'cell.nu_mean' = {v!r} is outside the allowed range "
+                                     f"(0, nu0 = {self.material.nu0})")
+        if c["mode"] == "volume" and ("H" in c) == ("nu_mean" in c):
+            raise ParameterError("volume mode needs exactly one of 'cell.H' (m) or 'cell.nu_mean'")
+        if c["mode"] == "load" and ("H" in c or "nu_mean" in c):
+            raise ParameterError("'cell.H' and 'cell.nu_mean' belong to volume mode: set cell.mode = 'volume' "
+                                 "or remove them")
         N0 = c.get("N", 1000.0)
-        if not (isinstance(N0, (int, float)) and N0 > 0):
-            raise ParameterError(f"parameter 'cell.N' = {N0!r} Pa is outside the allowed range > 0")
         h = d["history"]
         self.u_L = History.from_table(h.get("u_L", 0.0), "u_L", "m/s", minimum=0.0)
         self.N = History.from_table(h.get("N", N0), "N", "Pa", minimum=0.0, strict=True)
@@ -119,6 +206,11 @@ class Scene:
                                  "'none', 'overconsolidated', 'loose', 'profile'")
         if i["preparation"] == "profile" and "profile" not in i:
             raise ParameterError("preparation 'profile' needs 'initial.profile' = [[m/M_T, nu], ...]")
+        if "nu1" in i:
+            v = i["nu1"]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < self.material.nu0:
+                raise ParameterError(f"parameter 'initial.nu1' = {v!r} is outside the allowed range "
+                                     f"(0, nu0 = {self.material.nu0})")
         if i["preparation"] != "none":
             if self.mode != "load":
                 raise ParameterError("a locked preparation needs cell.mode = 'load' (volume mode with a locked layer "
@@ -133,21 +225,14 @@ class Scene:
             if not nu1 < nc:
                 raise ParameterError(f"parameter 'initial.nu1' = {nu1!r} is not loose: it must be below the critical "
                                      f"density {nc:.4f} under the load N(0) at the upper plate")
-        if not i["T"] > 0:
-            raise ParameterError(f"parameter 'initial.T' = {i['T']!r} m2 s-2 is outside the allowed range > 0")
         r = d["run"]
         if r["solver"] not in SOLVERS:
             raise ParameterError(f"parameter 'run.solver' = {r['solver']!r} is not one of {', '.join(SOLVERS)}")
-        if not (isinstance(r["points"], int) and r["points"] >= 3):
-            raise ParameterError(f"parameter 'run.points' = {r['points']!r} is outside the allowed range integer >= 3")
-        if r["until"] != "steady" and not (isinstance(r["until"], (int, float)) and r["until"] > 0):
+        if r["until"] != "steady" and isinstance(r["until"], str):
             raise ParameterError(f"parameter 'run.until' = {r['until']!r} must be 'steady' or a time > 0 s")
-        for k in ("rtol", "atol_u", "atol_lnT", "steady_tol", "steady_window", "check_interval", "t_max"):
-            if not (isinstance(r[k], (int, float)) and r[k] > 0):
-                raise ParameterError(f"parameter 'run.{k}' = {r[k]!r} is outside the allowed range > 0")
-        o = d["output"]
-        if not (isinstance(o["interval"], (int, float)) and o["interval"] > 0):
-            raise ParameterError(f"parameter 'output.interval' = {o['interval']!r} s is outside the allowed range > 0")
+        if i["state"] == "rest" and self.N.v.min() == self.N.v.max() and not self.u_L.v.max() > 0:
+            raise ParameterError("scene has no driving: history.u_L is 0 at all times and history.N is constant, so "
+                                 "nothing moves (set history.u_L, e.g. [[0, 0], [0.2, 1.2]] in m/s)")
 
     @property
     def mode(self) -> str:
@@ -184,8 +269,8 @@ def _merge(base: dict, new: dict) -> dict:
 def parse_set(item: str) -> tuple[str, str, object]:
     """``SECTION.NAME=VALUE`` (a bare NAME sets a material parameter) -> (section, name, value).
 
-    VALUE is read as a TOML value (numbers, true/false, arrays such as [[0, 0], [1, 2]]);
-    anything else is taken as a string.
+    VALUE is read as a TOML value (numbers, true/false, arrays such as [[0, 0], [1, 2]],
+    nan and inf, which the scene then refuses); anything else is taken as a string.
     """
     if "=" not in item:
         raise ParameterError(f"--set expects NAME=VALUE or SECTION.NAME=VALUE, got {item!r}")
@@ -193,6 +278,8 @@ def parse_set(item: str) -> tuple[str, str, object]:
     key = key.strip()
     sec, _, name = key.rpartition(".")
     sec = sec or "material"
+    if not name:
+        raise ParameterError(f"--set expects NAME=VALUE or SECTION.NAME=VALUE, got {item!r}")
     try:
         value = tomllib.loads(f"v = {val.strip()}")["v"]
     except tomllib.TOMLDecodeError:
@@ -210,13 +297,17 @@ def _toml_value(v) -> str:
     return repr(v)
 
 
-def load_scene(path: str | Path | None = None, sets: list[str] = (), text: str | None = None) -> Scene:
-    """Read a scene file (default: the package's default scene) and apply --set overrides."""
+def load_scene(path: str | Path | None = None, sets=(), text: str | None = None) -> Scene:
+    """Read a scene file (default: the package's default scene) or TOML ``text``, and apply
+    ``--set`` overrides (``SECTION.NAME=VALUE`` strings). Raises ParameterError on bad input."""
     if text is None:
         p = Path(path) if path else DEFAULT_SCENE
         if not p.is_file():
             raise ParameterError(f"scene file '{p}' does not exist")
-        text = p.read_text()
+        try:
+            text = p.read_text()
+        except (OSError, UnicodeDecodeError) as e:
+            raise ParameterError(f"scene file '{p}' cannot be read: {e}") from None
     try:
         user = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -225,9 +316,9 @@ def load_scene(path: str | Path | None = None, sets: list[str] = (), text: str |
     extra = []
     for item in sets:
         sec, name, value = parse_set(item)
-        data.setdefault(sec, {})[name] = value
+        if sec not in data:
+            raise ParameterError(f"unknown scene section [{sec}] in --set {item!r}; known: {', '.join(ALLOWED)}")
+        data[sec][name] = value
         extra.append(f"# --set {sec}.{name} = {_toml_value(value)}")
     full = text if not extra else text.rstrip() + "\n\n# overrides from the command line\n" + "\n".join(extra) + "\n"
-    sc = Scene(data, full)
-    sc.overrides = list(sets)
-    return sc
+    return Scene(data, full, overrides=list(sets), base_text=text)

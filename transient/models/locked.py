@@ -38,7 +38,7 @@ settled state does not depend on it.
 Budgets: the mass that crosses the interface carries momentum and PT energy into (yield)
 or out of (redeposition) the shear layer; with it the momentum and energy budgets of the
 layer and of the whole sample are exact identities of the discrete operator
-(:meth:`LockedLayerPDE.budgets`, written to the output by :mod:`transient.output`). The
+(:meth:`LockedLayerPDE.budgets`, recorded by :meth:`LockedLayerPDE.records`). The
 output evaluates stored states with the locked bins as they were then
 (:meth:`LockedLayer.as_of`: every change of the bins is journalled for it).
 
@@ -54,140 +54,31 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
-from pde import CartesianGrid, FieldCollection, ScalarField
-from pde.pdes.base import PDEBase
+from pde import CartesianGrid
 
 from ..discrete import operator as op
 from ..discrete.jacobian import du_step
+from ..discrete.layout import Diagnostics, cell_nu, nu_at_bottom_wall, set_mass_rate, stress_at_bottom
 from ..discrete.normal_stress import frictional_stress
-from ..physics.history import History
 from ..discrete.parameters import param_vector
+from ..physics.compiled import jit
+from ..physics.history import History
+from ..physics.params import Material
 from ..physics.switches import Physics
-from ..physics.params import Material, ParameterError
-from ..physics.yield_law import KIND_CRITICAL, KIND_DENSITY, mu_yield, nu_for_strength
-
-jit = nb.njit(cache=True, error_model="numpy")
-
-# bin states, as written to the output
-STATE_SHEARING, STATE_PACKED, STATE_REDEPOSITED, STATE_COMPACTED = 0.0, 1.0, 2.0, 3.0
-
-
-class LockedLayer:
-    """Density and state of the locked material on a fixed grid of the mass coordinate.
-
-    Bin b covers m in [b, b+1)·M_T/nb. Only bins at or below the interface are locked;
-    the values of bins above it are kept but unused.
-    """
-
-    def __init__(self, mat: Material, nu_bins: np.ndarray):
-        self.mat = mat
-        self.nu = np.asarray(nu_bins, float).copy()
-        self.nb = self.nu.size
-        self.dmb = mat.M_T / self.nb
-        self.kind = np.full(self.nb, KIND_DENSITY)
-        self.state = np.full(self.nb, STATE_PACKED)
-        self.M_mark = 0.0  # interface position after the last accepted step
-        # every change of the bins (redeposition, compaction) as (t, bins, old ν, old kind),
-        # in the order made: the output re-evaluates the rates of stored states after the run
-        # and needs the bins as the right-hand side saw them then (see ``as_of``)
-        self.journal: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
-
-    @classmethod
-    def preparation(cls, mat: Material, kind: str, *, nu1: float | None = None, profile=None,
-                    bins: int = 4000) -> "LockedLayer":
-        """Uniform packing ν1 ("overconsolidated" or "loose") or a profile [[m/M_T, ν], …] ("profile")."""
-        if kind in ("overconsolidated", "loose"):
-            v = mat.nu1 if nu1 is None else float(nu1)
-            if not 0 < v < mat.nu0:
-                raise ParameterError(f"parameter 'initial.nu1' = {v!r} is outside the allowed range (0, nu0 = {mat.nu0})")
-            nu = np.full(bins, v)
-        elif kind == "profile":
-            arr = np.asarray(profile, float)
-            if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 1:
-                raise ParameterError("parameter 'initial.profile' must be a list of [m/M_T, nu] pairs")
-            if np.any(np.diff(arr[:, 0]) < 0) or np.any((arr[:, 0] < 0) | (arr[:, 0] > 1)):
-                raise ParameterError("parameter 'initial.profile': m/M_T must increase within [0, 1]")
-            if np.any((arr[:, 1] <= 0) | (arr[:, 1] >= mat.nu0)):
-                raise ParameterError(f"parameter 'initial.profile': nu outside the allowed range (0, nu0 = {mat.nu0})")
-            xb = (np.arange(bins) + 0.5) / bins
-            nu = np.interp(xb, arr[:, 0], arr[:, 1])
-        else:
-            raise ParameterError(f"parameter 'initial.preparation' = {kind!r} is not one of "
-                                 "'none', 'overconsolidated', 'loose', 'profile'")
-        return cls(mat, nu)
-
-    def height_below(self, M_s: float, nu: np.ndarray | None = None) -> float:
-        """Height (m) of the locked material below the interface m = M_s (kg/m²); ``nu``: the
-        bin densities of a snapshot instead of the current ones (bins with ν = 0 shear)."""
-        nu = self.nu if nu is None else nu
-        x = M_s / self.dmb
-        b = min(int(x), self.nb - 1)
-        frac = min(max(b + 1 - x, 0.0), 1.0)
-        h = frac * self.dmb / (self.mat.rho_p * nu[b]) if nu[b] > 0 else 0.0
-        if b + 1 < self.nb:
-            h += float(np.sum(self.dmb / (self.mat.rho_p * nu[b + 1:])))
-        return h
-
-    def log_change(self, t: float, idx, nu_old: np.ndarray, kind_old: np.ndarray) -> None:
-        """Journal a change of bins ``idx`` made after the step that ended at t (s); ``nu_old``,
-        ``kind_old``: their values before it. Diagnostics only: the dynamics never read it."""
-        idx = np.asarray(idx, dtype=np.int64)
-        if idx.size:
-            self.journal.append((float(t), idx, np.asarray(nu_old, float).copy(), np.asarray(kind_old, float).copy()))
-
-    def as_of(self, times) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(ν, kind) of every bin as the right-hand side saw them at each of ``times`` (s).
-
-        A change made after the step ending at t_c is seen by the rates only at t > t_c, so
-        it is undone for every time t < t_c (and kept at t = t_c, where the next step starts).
-        Stored states come from the steppers' dense output inside a step, before the bins
-        were changed at its end; evaluating them with the bins of the end of the run would
-        give them a yield strength they did not have (redeposited material is weaker)."""
-        times = np.asarray(times, float)
-        out: list = [None] * times.size
-        nu = self.nu.copy()
-        kind = self.kind.copy()
-        j = len(self.journal) - 1
-        for i in np.argsort(times, kind="stable")[::-1]:
-            while j >= 0 and self.journal[j][0] > times[i]:
-                _, idx, nu_o, kind_o = self.journal[j]
-                nu[idx] = nu_o
-                kind[idx] = kind_o
-                j -= 1
-            out[i] = (nu.copy(), kind.copy())
-        return out
-
-    def mass_locked(self, M_s: float, nu: np.ndarray | None = None) -> float:
-        """Mass per unit area (kg/m²) of the locked material below the interface m = M_s,
-        summed over the bins: a bin counts with its part below M_s, and only if it is
-        locked in ``nu`` (a snapshot, ν = 0 where the material shears; default the current
-        densities). Equals M_T − M_s unless the bins disagree with the interface."""
-        nu = self.nu if nu is None else nu
-        b = np.arange(self.nb)
-        part = np.clip(b + 1.0 - M_s / self.dmb, 0.0, 1.0)
-        return float(self.dmb * np.sum(part[nu > 0]))
-
-    def snapshot(self, M_s: float):
-        """(state, ν) per bin at this instant: shearing bins carry state 0 and ν = 0."""
-        st = self.state.copy()
-        nu = self.nu.copy()
-        above = (np.arange(self.nb) + 1) * self.dmb <= M_s
-        st[above] = STATE_SHEARING
-        nu[above] = 0.0
-        return st, nu
-
+from ..physics.yield_law import KIND_CRITICAL, L_SINPHI, law_vector, mu_yield_L, nu_for_strength_L
+from .base import Evaluation, ShearModel, layer_record, stack
+from .bins import STATE_COMPACTED, STATE_REDEPOSITED, LockedLayer
 
 @jit
-def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, out, D):
+def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp, out, D):
     """Rates of [u, ln T, M_s] of the shear layer; returns False where the operator failed."""
     Ms = y[2 * K]
     dm = Ms / K
     u = y[:K]
     w = y[K:2 * K]
     ok = op.evaluate(u, w, dm, N, Ndot, Ub, 0.0, P, out[:K], out[K:2 * K], D)
-    Sb = -D[op.R_TAU, K]
+    Sb = stress_at_bottom(D, K)
     sig = N + P[op.GRAV] * Ms
     # strength interpolated linearly between bin centres: a layered sample then has a
     # continuous (kinked) yield stress, which an implicit stepper can cross
@@ -196,10 +87,10 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb
     i0 = min(max(int(math.floor(x)), 0), nb - 1)
     i1 = min(i0 + 1, nb - 1)
     fr = min(max(x - i0, 0.0), 1.0)
-    mu0 = mu_yield(bnu[i0], sig, bkind[i0], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
-    mu1 = mu_yield(bnu[i1], sig, bkind[i1], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
+    mu0 = mu_yield_L(bnu[i0], sig, bkind[i0], lawp)
+    mu1 = mu_yield_L(bnu[i1], sig, bkind[i1], lawp)
     # loose material compacts instead of joining the layer
-    mu = (1.0 - fr) * max(mu0, lawp[4]) + fr * max(mu1, lawp[4])
+    mu = (1.0 - fr) * max(mu0, lawp[L_SINPHI]) + fr * max(mu1, lawp[L_SINPHI])
     Sy = sig * mu
     rate = 0.0
     if Sb > Sy and Ms < MT * (1.0 - 1e-9):
@@ -209,10 +100,11 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb
     # need a reversed shear rate there. A stress test, not a shear-rate test: the smoothed
     # law creeps at |∂u/∂y| ~ ε over a wide range of M_s near a curve's end, so a threshold
     # on the rate fixed the settled M_s only to within that range (8–17 % at 1000 Pa).
-    Sc = frictional_stress(D[op.R_SCAL, op.S_NUWB], P) * P[op.SINPHI]
+    Sc = frictional_stress(nu_at_bottom_wall(D), P) * P[op.SINPHI]
     if Sb < Sc and Sc > 0.0:
         rate -= MT / ti * (Sc - Sb) / Sc * (Ms - Mseed) / Ms
     out[2 * K] = rate
+    set_mass_rate(D, rate)
     if rate != 0.0:
         T = np.exp(w)
         op.add_remap(u, T, dm, rate, Ub, Tin, out[:K], out[K:2 * K])
@@ -220,14 +112,14 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb
 
 
 @jit
-def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, D, uscale):
+def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp, D, uscale):
     n = 2 * K + 1
     f0 = np.empty(n)
     f1 = np.empty(n)
-    _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, f0, D)
+    _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp, f0, D)
     J = np.empty((n, n))
     yp = y.copy()
-    nub = D[op.R_NU, :K].copy()
+    nub = cell_nu(D, K).copy()
     for j in range(n):
         if j < K:
             h = du_step(y[:K], j, uscale, y[2 * K] / K, nub[j], P)
@@ -237,7 +129,7 @@ def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, 
             h = 1e-7 * y[j]
         yp[j] = y[j] + h
         hh = yp[j] - y[j]
-        _layer_rates(yp, K, N, Ndot, Ub, P, MT, Mseed, ti, gref, Tin, bnu, bkind, dmb, lawp, f1, D)
+        _layer_rates(yp, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp, f1, D)
         for i in range(n):
             J[i, j] = (f1[i] - f0[i]) / hh
         yp[j] = y[j]
@@ -256,10 +148,10 @@ def _compact(nu, kind, state, dmb, Ms, N, g, S, lawp):
         if kind[b] > 0.5:
             continue
         s = N + g * (b + 0.5) * dmb
-        mu = mu_yield(nu[b], s, kind[b], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
-        if mu < lawp[4] and s * mu < S:
-            target = min(S / s, lawp[4])
-            nu[b] = nu_for_strength(target, s, lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6])
+        mu = mu_yield_L(nu[b], s, kind[b], lawp)
+        if mu < lawp[L_SINPHI] and s * mu < S:
+            target = min(S / s, lawp[L_SINPHI])
+            nu[b] = nu_for_strength_L(target, s, lawp)
             state[b] = STATE_COMPACTED
             n += 1
     return n
@@ -273,91 +165,200 @@ def _loose_mask(nu, kind, dmb, N, g, lawp):
         if kind[b] > 0.5:
             continue
         s = N + g * (b + 0.5) * dmb
-        out[b] = mu_yield(nu[b], s, kind[b], lawp[0], lawp[1], lawp[2], lawp[3], lawp[4], lawp[5], lawp[6]) < lawp[4] * (1 - 1e-9)
+        out[b] = mu_yield_L(nu[b], s, kind[b], lawp) < lawp[L_SINPHI] * (1 - 1e-9)
     return out
 
 
-class LockedLayerPDE(PDEBase):
-    r"""Shear layer over a locked layer: the equations of :class:`~transient.pde.GranularShearPDE`
-    on the layer m ∈ [0, M_s(t)], plus the interface law for M_s (module docstring)::
+class LockedLayerPDE(ShearModel):
+    r"""A shear layer at the upper plate over a locked layer that moves with the lower plate
+    (docs/model.md §5): the equations of :class:`~transient.models.shear.GranularShearPDE`
+    on the layer :math:`m \in [0, M_s(t)]`, in its own coordinate
+    :math:`\xi = m/M_s \in [0, 1]`, plus the interface law for its mass:
 
-        ∂u/∂t|_ξ = −∂τ/∂m + remap,   (3/2) ∂T/∂t|_ξ = … (as GranularShearPDE) + remap,
-        dM_s/dt  = (M_T/t_i)[(S_b − S_y)_+/S_y − (∂u/∂y|_b + γ_c)_+ (M_s − M_seed)/(M_s √(g/d))]
+    .. math::
+        \partial_t u|_\xi = -\partial_m \tau + R_u , \qquad
+        \tfrac32 \partial_t T|_\xi = (\text{as GranularShearPDE}) + R_T ,
 
-    in the layer's own coordinate ξ = m/M_s ∈ [0, 1]. Fields ``u`` and ``lnT`` live on a
-    py-pde grid over ξ; M_s (kg/m²) is the extra unknown (``get_extra``/``set_extra``).
+        \frac{dM_s}{dt} = \frac{M_T}{t_i}\left[\frac{(S_b - S_y)_+}{S_y}
+            - \frac{(S_c - S_b)_+}{S_c}\,\frac{M_s - M_\mathrm{seed}}{M_s}\right]
+
+    where :math:`S_b` is the shear stress at the interface, :math:`S_y = \sigma_b
+    \max(\mu_y, \sin\phi)` the strength of the locked material below it
+    (:math:`\sigma_b = N + g M_s`, :math:`\mu_y` from :mod:`transient.physics.yield_law`),
+    :math:`S_c = N_f(\nu_b) \sin\phi` the sliding friction of the layer's own material at
+    its base, :math:`t_i` the interface rate constant ``yield_time`` (s), and
+    :math:`R_u, R_T` the remap of u and T through the cell faces that move with the
+    stretching layer (upwind; material that yields enters at u_L and T_in).
+
+    Fields ``u`` and ``lnT`` on a py-pde grid over ξ; the extra unknown is M_s (kg/m²).
+    The locked material is a :class:`~transient.models.bins.LockedLayer`; between steps
+    the post-step hook locks redeposited bins and compacts loose ones.
     """
 
-    explicit_time_dependence = True
-    check_implementation = False
-    n_extra = 1
+    extra_names = ("M_s",)
 
     def __init__(self, mat: Material, physics: Physics, *, u_L: History, N: History, locked: LockedLayer,
-                 M_s0: float | None = None, seed: float = 2e-3, yield_time: float = 0.01,
-                 T_in: float = 1e-8):
-        super().__init__()
-        self.mat = mat
-        self.physics = physics
-        self.u_L = u_L
-        self.N = N
-        self.mode = "load"
+                 M_s0: float | None = None, T_in: float = 1e-8):
+        """
+        Args:
+            mat: material parameters (SI)
+            physics: switches, regularisations and the interface law (``yield_time`` t_i in s,
+                ``seed``: the seed layer's mass as a fraction of M_T)
+            u_L, N: driving histories (m/s, Pa)
+            locked: the locked material (its densities and states per bin)
+            M_s0: initial mass of the shear layer, kg/m² (default the seed)
+            T_in: granular temperature of material entering the layer on yield, m²/s²
+        """
+        super().__init__(mat, physics, u_L, N, "load")
         self.locked = locked
         self.M = mat.M_T  # the whole sample; the layer is M_s
-        self.M_seed = seed * mat.M_T
+        self.M_seed = physics.seed * mat.M_T
         self.M_s = max(M_s0 if M_s0 is not None else self.M_seed, self.M_seed)
-        self.yield_time = float(yield_time)
+        self.yield_time = float(physics.yield_time)
         self.T_in = float(T_in)
         self.P = param_vector(mat, physics, bottom="interface")
-        self.gref = math.sqrt(max(mat.g, 1e-12) / mat.d)
-        self.lawp = np.array([math.log(mat.Fr) if mat.Fr > 0 else -745.0, mat.n, mat.nu0, mat.nu1,
-                              mat.sin_phi, mat.tan_phi_y, mat.beta_y])
+        self.lawp = law_vector(mat)
         self.locked.M_mark = self.M_s
         self.locked.has_loose = bool(np.any(_loose_mask(locked.nu, locked.kind, locked.dmb, N(0.0),
                                                         self.P[op.GRAV], self.lawp)))
         self.events: list[tuple[float, str, float]] = []
 
-    # py-pde plumbing ------------------------------------------------------------------
+    # unknowns -----------------------------------------------------------------------
     def grid(self, points: int) -> CartesianGrid:
         """Uniform grid over the layer's normalised mass coordinate ξ ∈ [0, 1]."""
         return CartesianGrid([[0.0, 1.0]], [points], periodic=False)
 
-    def state(self, grid, u, T) -> FieldCollection:
-        return FieldCollection([ScalarField(grid, np.asarray(u, float), label="u"),
-                                ScalarField(grid, np.log(np.asarray(T, float)), label="lnT")])
-
-    def breakpoints(self) -> np.ndarray:
-        return np.unique(np.concatenate([self.u_L.kinks(), self.N.kinks()]))
-
     def get_extra(self) -> np.ndarray:
         return np.array([self.M_s])
 
-    def set_extra(self, v) -> None:
-        self.M_s = float(v[0])
+    def set_extra(self, values) -> None:
+        self.M_s = float(values[0])
 
-    def extra_atol(self) -> float:
-        return 1e-8 * self.mat.M_T
+    def extra_atol(self) -> np.ndarray:
+        return np.array([1e-8 * self.mat.M_T])
 
     def _args(self, t, bins=None):
         nu, kind = (self.locked.nu, self.locked.kind) if bins is None else bins
         return (self.N(t), self.N.slope(t), self.u_L(t), self.P, self.mat.M_T, self.M_seed,
-                self.yield_time, self.gref, self.T_in, nu, kind, self.locked.dmb, self.lawp)
+                self.yield_time, self.T_in, nu, kind, self.locked.dmb, self.lawp)
 
-    def evaluate(self, data: np.ndarray, t: float, M_s: float | None = None, bins=None):
-        """Rates (2, K), diagnostics D and success flag; the rate of M_s is in D[R_SCAL, NSCAL−1].
-
-        bins: (ν, kind) of the locked bins to use instead of the current ones (for stored
-        states of the past, see :meth:`LockedLayer.as_of`)."""
+    # rates --------------------------------------------------------------------------
+    def evaluate(self, data: np.ndarray, t: float, extra=None, context=None) -> Evaluation:
+        """Rates and diagnostics; ``extra`` = [M_s] (kg/m², default the current one),
+        ``context`` = (ν, kind) of the bins as the right-hand side saw them at t (for
+        stored states of the past, see :meth:`LockedLayer.as_of`). The rate of M_s is
+        ``diag.M_s_dot``."""
         K = data.shape[1]
-        y = np.concatenate([data.ravel(), [self.M_s if M_s is None else M_s]])
+        M_s = self.M_s if extra is None else float(np.atleast_1d(extra)[0])
+        y = np.concatenate([np.ravel(data), [M_s]])
         out = np.empty(2 * K + 1)
         D = op.new_diag(K)
-        ok = _layer_rates(y, K, *self._args(t, bins), out, D)
-        D[op.R_SCAL, op.NSCAL - 1] = out[-1]
-        return out[:2 * K].reshape(2, K), D, ok
+        ok = _layer_rates(y, K, *self._args(t, context), out, D)
+        return Evaluation(out[:2 * K].reshape(2, K), Diagnostics(D, K), bool(ok))
 
+    def ode_functions(self, K: int):
+        """(fun, jac) of y = [u, ln T, M_s] for the implicit steppers (dense Jacobian); fun
+        returns NaN where the operator failed or M_s left (0, M_T]."""
+        D = op.new_diag(K)
+        uscale = max(float(np.max(np.abs(self.u_L.v))), 1e-3)
+
+        def fun(t, y):
+            out = np.empty(2 * K + 1)
+            if not y[2 * K] > 0:
+                out[:] = np.nan
+                return out
+            if not _layer_rates(np.ascontiguousarray(y), K, *self._args(t), out, D):
+                out[:] = np.nan
+            return out
+
+        def jac(t, y):
+            return _layer_jacobian(np.ascontiguousarray(y), K, *self._args(t), D, uscale)
+
+        return fun, jac
+
+    def make_evolution_rate(self, state, backend):
+        raise NotImplementedError("a shear layer over a locked layer has an extra unknown (its mass) that "
+                                  "py-pde's field solvers cannot carry; use the solver 'bdf' or 'radau'")
+
+    # between steps ------------------------------------------------------------------
+    def make_post_step_hook(self, state, backend="numpy"):
+        """After each accepted step (M_s already set by the solver): lock the bins the
+        interface has moved up past (redeposition) and compact loose locked material that
+        carries more than its strength. ``post_step_data["restart"]`` becomes True when this
+        changed the rates of the current state (the strength below the interface), so that
+        the stepper restarts instead of carrying a history across the discontinuity."""
+
+        def hook(state_data, t, post_step_data):
+            L = self.locked
+            if not (L.has_loose or self._redepositing()):
+                L.M_mark = self.M_s
+                return state_data, post_step_data
+            before = self.evaluate(state_data, t)
+            if self._lock_and_compact(state_data, t, before):
+                after = self.evaluate(state_data, t)
+                r0 = np.concatenate([before.rates.ravel(), [before.diag.M_s_dot]])
+                r1 = np.concatenate([after.rates.ravel(), [after.diag.M_s_dot]])
+                scale = np.maximum(np.abs(r0), 1e-300)
+                if not np.all(np.abs(r1 - r0) <= 1e-12 * scale + 1e-300):
+                    post_step_data["restart"] = True
+                    post_step_data["restarts"] = post_step_data.get("restarts", 0) + 1
+            return state_data, post_step_data
+
+        return hook, {"restart": False, "restarts": 0}
+
+    def _redepositing(self) -> bool:
+        """The interface has moved up since the last step, outside the seed region."""
+        L = self.locked
+        return self.M_s < L.M_mark - 1e-12 * self.mat.M_T and L.M_mark > 2.0 * self.M_seed
+
+    def _lock_and_compact(self, data, t: float, ev: Evaluation) -> bool:
+        """Redeposition and compaction bookkeeping; True if any bin changed."""
+        M_s = self.M_s
+        L = self.locked
+        changed = False
+        # redeposition: bins the interface has moved up past lock again (the seed region
+        # m < 2 M_seed always shears and is never marked)
+        if self._redepositing():
+            nu_b = float(ev.diag.nu[-1])
+            b0 = max(int(math.floor(M_s / L.dmb)), 0)
+            b1 = min(int(math.ceil(L.M_mark / L.dmb)), L.nb)
+            span = np.arange(b0, b1)
+            nu_old, kind_old = L.nu[span].copy(), L.kind[span].copy()
+            mc = (span + 0.5) * L.dmb
+            mark = span[(M_s <= mc) & (mc < L.M_mark) & (mc >= 2.0 * self.M_seed)]
+            if mark.size:
+                L.nu[mark] = nu_b
+                L.kind[mark] = KIND_CRITICAL
+                L.state[mark] = STATE_REDEPOSITED
+                L.log_change(t, span, nu_old, kind_old)
+                changed = True
+                if not self.events or self.events[-1][1] != "redeposit":
+                    self.events.append((t, "redeposit", M_s))
+        L.M_mark = M_s
+        if L.has_loose:
+            S = ev.diag.S_bottom
+            if S > 0:
+                nu_old = L.nu.copy()
+                n_c = _compact(L.nu, L.kind, L.state, L.dmb, M_s, self.N(t), self.P[op.GRAV], S, self.lawp)
+                if n_c > 0:
+                    ch = np.nonzero(L.nu != nu_old)[0]
+                    L.log_change(t, ch, nu_old[ch], L.kind[ch])  # compaction keeps the kind
+                    changed = True
+                else:
+                    L.has_loose = bool(np.any(_loose_mask(L.nu, L.kind, L.dmb, self.N(t), self.P[op.GRAV],
+                                                          self.lawp)))
+        return changed
+
+    # steady criterion ---------------------------------------------------------------
+    def steady_quantities(self, ev: Evaluation, t: float):
+        vals, scales = super().steady_quantities(ev, t)
+        # the interface must have stopped moving too
+        return np.append(vals, self.M_s), np.append(scales, self.mat.M_T)
+
+    # budgets and records ------------------------------------------------------------
     def budgets(self, data: np.ndarray, t: float, M_s: float, bins=None):
         r"""Momentum and pseudo-thermal energy budgets of the shear layer and of the sample at
-        one state; returns (terms, rates, D, ok) with ``rates``, ``D``, ``ok`` of :meth:`evaluate`.
+        one state; returns (terms, evaluation).
 
         ``terms`` (SI): ``M_s_dot`` (kg m⁻² s⁻¹), ``P_x``, ``P_sample`` (kg m⁻¹ s⁻¹),
         ``dPdt``, ``F_lower``, ``F_upper``, ``P_remap``, ``F_plate``, ``dP_sample_dt`` (Pa),
@@ -372,10 +373,11 @@ class LockedLayerPDE(PDEBase):
         Derivation. The state is (u_j, T_j, M_s), j = 0 … K−1 from the upper plate; the cells
         have the mass Δm = M_s/K, so a cell's mass changes with Ṁ_s = dM_s/dt, and
         P_x = Δm Σ u_j, E_PT = (3/2) Δm Σ T_j. The rates are the operator's plus the remap of
-        :func:`~transient.operator.add_remap`: with ṁ_f = (f/K) Ṁ_s the upward mass flux through
-        face f (f = 0 the upper plate, f = K the interface) and û_f, T̂_f the upwind values
-        there (û_f = u_f, the cell below, if ṁ_f > 0, else u_{f−1}, the cell above; at the
-        interface û_K = U_b = u_L, T̂_K = T_in if Ṁ_s > 0 (yield), else u_{K−1}, T_{K−1}):
+        :func:`~transient.discrete.operator.add_remap`: with ṁ_f = (f/K) Ṁ_s the upward mass
+        flux through face f (f = 0 the upper plate, f = K the interface) and û_f, T̂_f the
+        upwind values there (û_f = u_f, the cell below, if ṁ_f > 0, else u_{f−1}, the cell
+        above; at the interface û_K = U_b = u_L, T̂_K = T_in if Ṁ_s > 0 (yield), else
+        u_{K−1}, T_{K−1}):
 
             Δm du_j/dt         = τ_j − τ_{j+1} + ṁ_{j+1}(û_{j+1} − u_j) − ṁ_j(û_j − u_j)
             (3/2) Δm dT_j/dt   = q_{j+1} − q_j + Π_j − Φ_j + C_j
@@ -412,10 +414,12 @@ class LockedLayerPDE(PDEBase):
         (the seed included) and M_T − M_s the locked mass (= ``LockedLayer.mass_locked``).
         """
         K = data.shape[1]
-        rates, D, ok = self.evaluate(data, t, M_s, bins)
-        Mdot = float(D[op.R_SCAL, op.NSCAL - 1])
+        ev = self.evaluate(data, t, [M_s], bins)
+        d = ev.diag
+        rates = ev.rates
+        Mdot = d.M_s_dot
         u = np.asarray(data[0], float)
-        T = D[op.R_T, :K]
+        T = d.T
         dm = M_s / K
         uL = self.u_L(t)
         # the upwind values at the interface, chosen exactly as in operator.add_remap
@@ -423,100 +427,73 @@ class LockedLayerPDE(PDEBase):
         mb = K * Mdot / K
         u_up = uL if mb > 0.0 else u[K - 1]
         T_up = self.T_in if mb > 0.0 else T[K - 1]
-        F_lower, F_upper = -D[op.R_TAU, K], D[op.R_TAU, 0]
-        P_remap = Mdot * u_up
-        F_plate = F_lower + Mdot * (u_up - uL) + (self.mat.M_T - M_s) * self.u_L.slope(t)
-        # the true time derivatives: the cell mass changes with M_s as well
+        F_lower, F_upper = d.S_bottom, float(d.tau[0])
         dPdt = dm * np.sum(rates[0]) + Mdot / K * np.sum(u)
         terms = {
             "M_s_dot": Mdot,
             "P_x": dm * np.sum(u), "dPdt": dPdt,
-            "F_lower": F_lower, "F_upper": F_upper, "P_remap": P_remap,
+            "F_lower": F_lower, "F_upper": F_upper, "P_remap": Mdot * u_up,
             "P_sample": dm * np.sum(u) + (self.mat.M_T - M_s) * uL,
-            "F_plate": F_plate,
+            "F_plate": F_lower + Mdot * (u_up - uL) + (self.mat.M_T - M_s) * self.u_L.slope(t),
             # differentiated, not summed from the forces: the identity is then a check
             "dP_sample_dt": dPdt - Mdot * uL + (self.mat.M_T - M_s) * self.u_L.slope(t),
             "E_PT": 1.5 * dm * np.sum(T),
             "dEdt": 1.5 * dm * np.sum(rates[1] * T) + 1.5 * Mdot / K * np.sum(T),
-            "Q_heat": np.sum(D[op.R_HEAT, :K]), "Q_diss": np.sum(D[op.R_DISS, :K]),
-            "Q_comp": np.sum(D[op.R_COMP, :K]), "q_lower": D[op.R_Q, K], "q_upper": -D[op.R_Q, 0],
-            "E_remap": 1.5 * Mdot * T_up,
+            "Q_heat": np.sum(d.heat), "Q_diss": np.sum(d.diss), "Q_comp": np.sum(d.comp),
+            "q_lower": d.q[K], "q_upper": -d.q[0], "E_remap": 1.5 * Mdot * T_up,
         }
-        return {k: float(v) for k, v in terms.items()}, rates, D, ok
+        return {k: float(v) for k, v in terms.items()}, ev
 
-    def evolution_rate(self, state, t=0):  # type: ignore
-        out, _, ok = self.evaluate(state.data, t)
-        res = state.copy()
-        res.data[:] = out if ok else np.nan
-        return res
+    def snapshot(self):
+        """The bins' (state, ν) at this instant: shearing bins carry state 0 and ν = 0."""
+        return self.locked.snapshot(self.M_s)
 
-    def ode_functions(self, K: int):
-        """(fun, jac) of y = [u, ln T, M_s] for the implicit steppers (dense Jacobian); fun
-        returns NaN where the operator failed or M_s left (0, M_T] (counted by the solver)."""
-        D = op.new_diag(K)
-        uscale = max(float(np.max(np.abs(self.u_L.v))), 1e-3)
+    def output_variables(self) -> list[str]:
+        return ["S", "N", "H", "u_L", "M_s", "Delta", "slip_upper", "slip_lower", "P_x", "dPdt", "F_lower",
+                "F_upper", "E_PT", "dEdt", "Q_heat", "Q_diss", "Q_comp", "q_lower", "q_upper", "M_s_dot", "P_remap",
+                "E_remap", "P_sample", "dP_sample_dt", "F_plate", "M_locked", "mass_defect", "M_layer", "u",
+                "lnT", "T", "nu", "p_c", "N_f", "sigma_yy", "tau", "tau_c", "tau_f", "q", "dudy", "state_locked",
+                "y", "y_face", "bin_state", "bin_nu"]
 
-        def fun(t, y):
-            out = np.empty(2 * K + 1)
-            if not y[2 * K] > 0:
-                out[:] = np.nan
-                return out
-            if not _layer_rates(np.ascontiguousarray(y), K, *self._args(t), out, D):
-                out[:] = np.nan
-            return out
+    def coordinates(self, K: int) -> dict:
+        nb = self.locked.nb
+        return {"m": (("cell",), (np.arange(K) + 0.5) / K,
+                      {"units": "1", "long_name": "normalised mass coordinate of the shear layer, m/M_layer"}),
+                "m_bin": (("bin",), (np.arange(nb) + 0.5) * self.mat.M_T / nb,
+                          {"units": "kg m-2", "long_name": "mass coordinate of the locked-layer bins"})}
 
-        def jac(t, y):
-            return _layer_jacobian(np.ascontiguousarray(y), K, *self._args(t), D, uscale)
+    def records(self, times, states, extras, snapshots):
+        """Records evaluated with the locked bins as the rates saw them at each time (a
+        redeposition or compaction later in the run changes the strength below the
+        interface); heights include the locked layer; M_s ≤ 2 M_seed counts as no shear
+        layer (M_s = Δ = 0), ``M_layer`` is the raw layer mass (seed included)."""
+        seen = self.locked.as_of(times)
+        rows = []
+        for i, (t, s) in enumerate(zip(times, states)):
+            K = s.shape[1]
+            M_lay = float(extras[i][0])
+            bud, ev = self.budgets(s, t, M_lay, seen[i])
+            state_b, nu_b = snapshots[i]
+            r = layer_record(self, ev, s, t, M_lay / K, self.locked.height_below(M_lay, nu_b))
+            r.update(bud)
+            no_layer = M_lay <= 2.0 * self.M_seed
+            M_lock = self.locked.mass_locked(M_lay, nu_b)
+            r.update({"M_s": 0.0 if no_layer else M_lay, "Delta": 0.0 if no_layer else ev.diag.H,
+                      "M_layer": M_lay, "M_locked": M_lock, "mass_defect": (M_lay + M_lock) - self.mat.M_T,
+                      "state_locked": np.zeros(K), "bin_state": state_b, "bin_nu": nu_b})
+            rows.append(r)
+        return stack(rows, self.output_variables())
 
-        return fun, jac
+    def restore(self, last: dict) -> None:
+        """Locked layer and layer mass of the last record of a file."""
+        self.locked = LockedLayer.from_record(self.mat, np.asarray(last["bin_state"]), np.asarray(last["bin_nu"]),
+                                              self.mat.nu1)
+        self.M_s = max(float(last["M_layer"]), self.M_seed)
+        self.locked.M_mark = self.M_s
+        self.locked.has_loose = bool(np.any(_loose_mask(self.locked.nu, self.locked.kind, self.locked.dmb,
+                                                        self.N(0.0), self.P[op.GRAV], self.lawp)))
 
-    # interface bookkeeping after each accepted step --------------------------------
-    def after_step(self, t: float, y: np.ndarray) -> bool:
-        """Record redeposited bins and compact loose locked bins; True if the locked layer
-        changed in a way the right-hand side sees (then the stepper restarts)."""
-        K = (y.size - 1) // 2
-        M_s = float(y[-1])
-        L = self.locked
-        changed = False
-        # redeposition: bins the interface has moved up past are locked again (the seed
-        # region m < 2 M_seed always shears and is never marked)
-        if M_s < L.M_mark - 1e-12 * self.mat.M_T and L.M_mark > 2.0 * self.M_seed:
-            _, D, _ = self.evaluate(y[:2 * K].reshape(2, K), t, M_s)
-            nu_b = D[op.R_NU, K - 1]
-            b0 = int(math.floor(M_s / L.dmb))
-            b1 = int(math.ceil(L.M_mark / L.dmb))
-            marked = False
-            span = np.arange(max(b0, 0), min(b1, L.nb))
-            nu_old, kind_old = L.nu[span].copy(), L.kind[span].copy()
-            for b in range(max(b0, 0), min(b1, L.nb)):
-                mc = (b + 0.5) * L.dmb
-                if M_s <= mc < L.M_mark and mc >= 2.0 * self.M_seed:
-                    L.nu[b] = nu_b
-                    L.kind[b] = KIND_CRITICAL
-                    L.state[b] = STATE_REDEPOSITED
-                    marked = True
-            if marked:
-                L.log_change(t, span, nu_old, kind_old)
-            if marked and (not self.events or self.events[-1][1] != "redeposit"):
-                self.events.append((t, "redeposit", M_s))
-        L.M_mark = M_s
-        # compaction of loose locked material that carries more than its strength
-        if L.has_loose:
-            _, D, _ = self.evaluate(y[:2 * K].reshape(2, K), t, M_s)
-            S = -D[op.R_TAU, K]
-            if S > 0:
-                nu_old = L.nu.copy()
-                n_c = _compact(L.nu, L.kind, L.state, L.dmb, M_s, self.N(t), self.P[op.GRAV], S, self.lawp)
-                if n_c > 0:
-                    ch = np.nonzero(L.nu != nu_old)[0]
-                    L.log_change(t, ch, nu_old[ch], L.kind[ch])  # compaction keeps the kind
-                if n_c == 0:
-                    L.has_loose = bool(np.any(_loose_mask(L.nu, L.kind, L.dmb, self.N(t), self.P[op.GRAV], self.lawp)))
-        return changed
-
-    # output helpers ------------------------------------------------------------------
     def height(self, data: np.ndarray, t: float, M_s: float) -> tuple[float, float]:
         """(H, Δ) in m: locked height below M_s plus the layer thickness."""
-        _, D, _ = self.evaluate(data, t, M_s)
-        Delta = D[op.R_SCAL, op.S_H]
+        Delta = self.evaluate(data, t, [M_s]).diag.H
         return self.locked.height_below(M_s) + Delta, Delta

@@ -1,56 +1,57 @@
-r"""The unsteady frictional–collisional layer as a py-pde PDE class.
-
-The mathematical definition (MODEL.md §3), in the mass coordinate m (mass per unit area
-above a point; m = 0 at the upper plate, m = M at the lower plate, ∂/∂y = −ρ_p ν ∂/∂m)::
-
-    ∂u/∂t        = −∂τ/∂m,                     τ = μ_c ∂u/∂y + N_f(ν) sin φ sgn(∂u/∂y)
-    (3/2) ∂T/∂t  = ∂q/∂m + [μ_c (∂u/∂y)² − I + (p_c/ν) ∂ν/∂t] / (ρ_p ν),
-                                               q = −κ ∂T/∂y − ρ_p d T^{3/2} f4 ∂ν/∂y
-    p_c(ν, T) + N_f(ν) = σ_yy = N(t) + g m     (quasi-static vertical momentum)
-    H(t) = ∫_0^M dm / (ρ_p ν)
-
-with the Johnson–Jackson wall conditions at m = 0 (upper plate, at rest) and m = M
-(lower plate, driven at u_L(t)). Mass conservation ∂ν/∂t + ∂(νv)/∂y = 0 holds exactly
-because every cell keeps its mass; v follows from the motion of the cell faces.
-
-Load mode: N(t) is prescribed and H(t) follows. Volume mode: H is held at H_target and
-N(t) is whatever keeps Σ Δm/(ρ_p ν) = H_target.
-
-Quasi-static vertical momentum: the vertical acceleration of the sample relaxes on the
-acoustic time √(ρ_p ν H²/(∂σ/∂ν)) ≈ 1e-5 s (glass, ∂σ/∂ν ≈ n N/(ν0−ν) ≈ 1e5–1e6 Pa), far
-below the shear and thermal times (0.01–1 s) that the solver resolves, so σ_yy = N + g m
-is taken to hold at every instant. The bulk-viscous normal stress (η μ_b + 4/3 μ_c) ∂v/∂y
-is neglected alongside, consistently in σ_yy and in the PT energy; it vanishes in every
-steady state. Vertical inertia would enter as a further unknown per face and is left to a
-later scene option.
-
-Fields: ``u`` (m/s) and ``lnT`` (ln of T in m²/s²) on a py-pde CartesianGrid over
-[0, M] in kg/m².
-"""
+"""Complete shearing: the whole sample between the two plates as one py-pde PDE."""
 
 from __future__ import annotations
 
 import numba as nb
 import numpy as np
-from pde import CartesianGrid, FieldCollection, ScalarField
-from pde.pdes.base import PDEBase
+from pde import CartesianGrid
 
 from ..discrete import operator as op
-from ..physics.history import History, slope_at, value_at
 from ..discrete.jacobian import block_jacobian, block_to_sparse, dense_jacobian
+from ..discrete.layout import Diagnostics
 from ..discrete.parameters import param_vector
-from ..physics.switches import Physics
+from ..physics.history import History, slope_at, value_at
 from ..physics.params import Material
+from ..physics.switches import Physics
+from .base import Evaluation, ShearModel, fixed_mass_budgets, layer_record, stack
 
 
-class GranularShearPDE(PDEBase):
-    """Unsteady plane shear of a granular layer (Johnson & Jackson 1987), see module docstring."""
+class GranularShearPDE(ShearModel):
+    r"""Unsteady plane shear of a granular layer between a driven and a loaded plate
+    (Johnson & Jackson 1987, made unsteady; docs/model.md §3).
 
-    explicit_time_dependence = True
-    check_implementation = False
+    In the mass coordinate :math:`m` (mass per unit area above a point; :math:`m = 0` at
+    the upper plate, :math:`m = M` at the lower plate, :math:`\partial_y = -\rho_p \nu
+    \partial_m`):
+
+    .. math::
+        \partial_t u = -\partial_m \tau , \qquad
+        \tfrac32 \partial_t T = \partial_m q + \frac{\mu_c (\partial_y u)^2 - I
+            + (p_c/\nu)\, \partial_t \nu}{\rho_p \nu} ,
+
+        p_c(\nu, T) + N_f(\nu) = N(t) + g m , \qquad H(t) = \int_0^M \frac{dm}{\rho_p \nu}
+
+    where :math:`\tau = \mu_c \partial_y u + N_f \sin\phi\, \mathrm{sgn}(\partial_y u)` is
+    the shear stress, :math:`q = -\kappa \partial_y T - \rho_p d T^{3/2} f_4 \partial_y \nu`
+    the upward pseudo-thermal flux, :math:`\mu_c = \rho_p d \sqrt{T} f_2`, :math:`\kappa =
+    \rho_p d \sqrt{T} f_3`, :math:`p_c = \rho_p f_1 T`, :math:`I = \rho_p f_5 T^{3/2}/d`,
+    :math:`N_f = Fr/(\nu_0 - \nu)^n`, with the Johnson–Jackson wall conditions at
+    :math:`m = 0` (upper plate, at rest) and :math:`m = M` (lower plate, at
+    :math:`u_L(t)`). Mass is conserved exactly: every cell keeps its mass.
+
+    The normal-stress balance is the quasi-static vertical momentum: the acoustic time
+    :math:`\sqrt{\rho_p \nu H^2 / (\partial\sigma/\partial\nu)}` ≈ 1e-5 s is far below the
+    shear and thermal times (0.01–1 s); the bulk-viscous normal stress is dropped with it,
+    consistently in σ_yy and in the energy balance (it vanishes in every steady state).
+
+    Load mode: N(t) is prescribed, H(t) follows. Volume mode: H = H_target is held and
+    N(t) is what makes the cells fill it. Fields ``u`` (m/s) and ``lnT`` (ln of T in
+    m²/s²) on a py-pde CartesianGrid over [0, M] in kg/m².
+    """
 
     def __init__(self, mat: Material, physics: Physics, *, M: float, u_L: History, N: History,
-                 mode: str = "load", H_target: float | None = None, bottom: str = "plate"):
+                 mode: str = "load", H_target: float | None = None, bottom: str = "plate",
+                 lock_rate: float | None = None):
         """
         Args:
             mat: material parameters (SI)
@@ -61,57 +62,33 @@ class GranularShearPDE(PDEBase):
             mode: "load" or "volume"
             H_target: height held in volume mode, m
             bottom: "plate" or "interface" (the lower wall is a locked layer's surface)
+            lock_rate: shear rate (1/s) below which a cell counts as not shearing in the
+                output (``state_locked``, M_s, Δ); default 10 ε_shear (at least 0.01 1/s)
         """
-        super().__init__()
-        if mode not in ("load", "volume"):
-            raise ValueError(f"mode must be 'load' or 'volume', not {mode!r}")
-        self.mat = mat
-        self.physics = physics
+        super().__init__(mat, physics, u_L, N, mode)
         self.M = float(M)
-        self.u_L = u_L
-        self.N = N
-        self.mode = mode
         self.H_target = H_target
-        self.P = param_vector(mat, physics, bottom=bottom, volume=(mode == "volume"),
-                              H_target=H_target or 0.0)
+        self.P = param_vector(mat, physics, bottom=bottom, volume=(mode == "volume"), H_target=H_target or 0.0)
         if mode == "volume":
             self.P[op.N_LAST] = N(0.0)
+        self.lock_rate = 10.0 * max(physics.eps_shear, 1e-3) if lock_rate is None else float(lock_rate)
 
-    # ------------------------------------------------------------------------------
     def grid(self, points: int) -> CartesianGrid:
         """Uniform grid of ``points`` cells over the mass coordinate [0, M] (kg/m²)."""
         return CartesianGrid([[0.0, self.M]], [points], periodic=False)
 
-    def state(self, grid: CartesianGrid, u: np.ndarray, T: np.ndarray) -> FieldCollection:
-        """State from velocity (m/s) and granular temperature (m²/s²) per cell."""
-        return FieldCollection(
-            [ScalarField(grid, np.asarray(u, float), label="u"),
-             ScalarField(grid, np.log(np.asarray(T, float)), label="lnT")]
-        )
-
-    def breakpoints(self) -> np.ndarray:
-        """Kinks of the driving histories (s); the implicit solver restarts there."""
-        return np.unique(np.concatenate([self.u_L.kinks(), self.N.kinks()]))
-
-    def _args(self, grid):
-        K = grid.shape[0]
-        return K, self.M / K
-
-    def evaluate(self, data: np.ndarray, t: float):
-        """Rates (2, K), diagnostics D (see operator) and success flag at time t (s)."""
+    def evaluate(self, data: np.ndarray, t: float, extra=None, context=None) -> Evaluation:
         K = data.shape[1]
-        out = np.empty_like(data)
+        out = np.empty((2, K))
         D = op.new_diag(K)
-        ok = op.evaluate(data[0], data[1], self.M / K, self.N(t), self.N.slope(t), self.u_L(t), 0.0,
-                         self.P, out[0], out[1], D)
-        return out, D, ok
-
-    n_extra = 0  # no unknowns besides the fields
+        ok = op.evaluate(np.ascontiguousarray(data[0]), np.ascontiguousarray(data[1]), self.M / K, self.N(t),
+                         self.N.slope(t), self.u_L(t), 0.0, self.P, out[0], out[1], D)
+        return Evaluation(out, Diagnostics(D, K), bool(ok))
 
     def ode_functions(self, K: int):
-        """(fun, jac) of the flattened ODE y = [u, ln T] for scipy's implicit steppers; fun
-        returns NaN where a wall or the volume constraint could not be solved, so the stepper
-        shortens its step instead of accepting garbage (the solver counts such evaluations)."""
+        """(fun, jac) of y = [u, ln T]: block-tridiagonal sparse Jacobian in load mode, dense
+        in volume mode (N couples all cells); fun returns NaN where a wall or the volume
+        constraint could not be solved."""
         dm = self.M / K
         D = op.new_diag(K)
         P = self.P.copy()
@@ -127,33 +104,66 @@ class GranularShearPDE(PDEBase):
             return out
 
         def jac(t, y):
-            u = np.ascontiguousarray(y[:K])
-            w = np.ascontiguousarray(y[K:])
-            args = (u, w, dm, N(t), N.slope(t), uL(t), 0.0, P, D, uscale)
+            args = (np.ascontiguousarray(y[:K]), np.ascontiguousarray(y[K:]), dm, N(t), N.slope(t), uL(t), 0.0,
+                    P, D, uscale)
             if volume:
                 return dense_jacobian(*args)[0]
             return block_to_sparse(block_jacobian(*args)[0])
 
         return fun, jac
 
-    def evolution_rate(self, state: FieldCollection, t: float = 0) -> FieldCollection:  # type: ignore
-        out, _, ok = self.evaluate(state.data, t)
-        if not ok:
-            out[:] = np.nan
-        res = state.copy()
-        res.data[:] = out
-        return res
-
     def make_evolution_rate(self, state, backend):
         """Compiled right-hand side f(data (2, K), t) for py-pde's numba backend."""
         return self.rhs_function()
 
     def rhs_function(self):
-        """numba-compiled f(data, t) -> rates; NaN where a wall or volume solve failed."""
-        P = self.P
-        M = self.M
-        tN, vN, tU, vU = self.N.t, self.N.v, self.u_L.t, self.u_L.v
-        return _make_rhs(P, M, tN, vN, tU, vU)
+        """numba-compiled f(data, t) → rates; NaN where a wall or the volume solve failed."""
+        return _make_rhs(self.P, self.M, self.N.t, self.N.v, self.u_L.t, self.u_L.v)
+
+    # output -----------------------------------------------------------------------
+    def output_variables(self) -> list[str]:
+        return (["gap"] if self.mode == "volume" else []) + ["S", "N", "H", "u_L", "M_s", "Delta", "slip_upper", "slip_lower", "P_x", "dPdt", "F_lower",
+                "F_upper", "E_PT", "dEdt", "Q_heat", "Q_diss", "Q_comp", "q_lower", "q_upper", "u", "lnT", "T",
+                "nu", "p_c", "N_f", "sigma_yy", "tau", "tau_c", "tau_f", "q", "dudy", "state_locked", "y",
+                "y_face"]
+
+    def coordinates(self, K: int) -> dict:
+        m = (np.arange(K) + 0.5) * self.M / K
+        return {"m": (("cell",), m, {"units": "kg m-2", "long_name": "mass coordinate (mass per area above the "
+                                                                   "cell centre)"})}
+
+    def records(self, times, states, extras, snapshots):
+        rows = []
+        for t, s in zip(times, states):
+            K = s.shape[1]
+            dm = self.M / K
+            ev = self.evaluate(s, t)
+            r = layer_record(self, ev, s, t, dm)
+            r.update(fixed_mass_budgets(ev, s, dm))
+            gam = np.abs(ev.diag.dudy)
+            locked = (gam[:-1] < self.lock_rate) & (gam[1:] < self.lock_rate)
+            r["state_locked"] = locked.astype(float)
+            r["M_s"] = dm * np.count_nonzero(~locked)
+            r["Delta"] = float(np.sum(dm / (self.mat.rho_p * ev.diag.nu[~locked])))
+            if self.mode == "volume":
+                r["gap"] = self.H_target - r["H"]
+            rows.append(r)
+        return stack(rows, self.output_variables())
+
+    def final_warnings(self, rec: dict, settled: bool) -> list[str]:
+        out = []
+        locked = float(np.mean(rec["state_locked"]))
+        if settled and locked > 0:
+            out.append(f"{100 * locked:.0f} % of the cells are locked in the settled state (shear rate below "
+                       f"{self.lock_rate:g} 1/s): complete shearing has no steady solution here (below the "
+                       f"terminus); a preparation with a locked layer models partial shearing")
+        if self.mode == "volume":
+            gap = self.H_target - float(rec["H"])
+            if gap > 1e-6 * self.H_target:
+                out.append(f"the sample does not fill the cell at the end: N = 0 and H is {gap:.3g} m below "
+                           f"H_target (the upper plate has lost contact; a cold sample at this nu_mean settles "
+                           f"under its own weight)")
+        return out
 
 
 def _make_rhs(P, M, tN, vN, tU, vU):

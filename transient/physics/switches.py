@@ -52,6 +52,16 @@ class Physics:
     source_rule: str = "fourth-order"
 
     def __post_init__(self):
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("bool", bool):
+                if not isinstance(v, bool):
+                    raise ParameterError(f"parameter 'physics.{f.name}' = {v!r} must be true or false")
+            elif f.type in ("float", float):
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise ParameterError(f"parameter 'physics.{f.name}' = {v!r} must be a number")
+                if not math.isfinite(v):
+                    raise ParameterError(f"parameter 'physics.{f.name}' = {v!r} must be finite")
         if self.source_rule not in SOURCE_RULES:
             raise ParameterError(f"parameter 'source_rule' = {self.source_rule!r} is outside the allowed "
                                  f"values {', '.join(SOURCE_RULES)}")

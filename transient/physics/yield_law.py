@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 
 from .compiled import jit
 
@@ -82,3 +81,28 @@ def mu_y(mat, nu: float, sigma: float, kind: float = KIND_DENSITY) -> float:
     """Python front end of :func:`mu_yield` for a Material (SI)."""
     return mu_yield(nu, sigma, kind, math.log(mat.Fr), mat.n, mat.nu0, mat.nu1, mat.sin_phi,
                     mat.tan_phi_y, mat.beta_y)
+
+
+# the yield law's parameters as one vector for compiled callers: :func:`law_vector`
+L_LNFR, L_NEXP, L_NU0, L_NU1, L_SINPHI, L_TANPHIY, L_BETA = range(7)
+
+
+def law_vector(mat):
+    """Parameters of the yield law of a Material as a float vector (slots ``L_*``)."""
+    import numpy as np
+
+    return np.array([math.log(mat.Fr) if mat.Fr > 0 else -745.0, mat.n, mat.nu0, mat.nu1, mat.sin_phi,
+                     mat.tan_phi_y, mat.beta_y])
+
+
+@jit
+def mu_yield_L(nu, sigma, kind, L):
+    """:func:`mu_yield` with the parameters of :func:`law_vector`."""
+    return mu_yield(nu, sigma, kind, L[L_LNFR], L[L_NEXP], L[L_NU0], L[L_NU1], L[L_SINPHI], L[L_TANPHIY], L[L_BETA])
+
+
+@jit
+def nu_for_strength_L(mu, sigma, L):
+    """:func:`nu_for_strength` with the parameters of :func:`law_vector`."""
+    return nu_for_strength(mu, sigma, L[L_LNFR], L[L_NEXP], L[L_NU0], L[L_NU1], L[L_SINPHI], L[L_TANPHIY],
+                           L[L_BETA])

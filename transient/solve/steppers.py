@@ -18,7 +18,7 @@ import numpy as np
 from pde.solvers.base import SolverBase
 from scipy.integrate import BDF, Radau
 
-from ..discrete import operator as op
+from . import stop
 
 # Rejected steps and Newton failures: scipy's BDF and Radau retry a step inside step()
 # without reporting it, so the inner Newton solve of each module is wrapped by a counter.
@@ -63,7 +63,7 @@ class SolverFailure(RuntimeError):
 class BDFSolver(SolverBase):
     """Adaptive implicit solver (scipy BDF/Radau, analytic sparsity, persistent across trackers)."""
 
-    name = "bdf"
+    name = "transient-bdf"
     method = "BDF"
 
     def __init__(self, pde, *, rtol: float = 1e-6, atol_u: float = 1e-8, atol_lnT: float = 1e-6,
@@ -93,8 +93,9 @@ class BDFSolver(SolverBase):
         self.info.update(dt=None, steps=0, nfev=0, njev=0, nlu=0, restarts=0, failed_evaluations=0,
                          rejected_steps=0 if _COUNTING else -1, newton_failures=0 if _COUNTING else -1,
                          stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
-                         atol_lnT=self.atol_lnT, wall_time_steps=0.0)
+                         atol_lnT=self.atol_lnT, wall_time_steps=0.0, hook_restarts=0)
         fun_pde, jac_pde = self.pde.ode_functions(K)
+        post_step_hook = self._make_post_step_hook(state)
         jac_times = []  # times of the Jacobian evaluations within the current step() call
         info = self.info
 
@@ -109,9 +110,10 @@ class BDFSolver(SolverBase):
             info["njev"] += 1
             jac_times.append(t)
             return jac_pde(t, y)
-        n_extra = int(getattr(self.pde, "n_extra", 0))
-        atol = np.concatenate([np.full(K, self.atol_u), np.full(K, self.atol_lnT)]
-                              + ([np.atleast_1d(self.pde.extra_atol())] if n_extra else []))
+
+        n_extra = self.pde.n_extra
+        atol = np.concatenate([np.full(K, self.atol_u), np.full(K, self.atol_lnT),
+                               np.atleast_1d(self.pde.extra_atol())])
         nstate = 2 * K
         kinks = np.asarray(self.pde.breakpoints(), float)
         cls = BDF if self.method == "BDF" else Radau
@@ -129,44 +131,63 @@ class BDFSolver(SolverBase):
             self.info["restarts"] += 1
             self.info["_nlu_last"] = 0  # the new stepper counts its LU factorisations from 0
 
+        def restart_here(ode):
+            first[0] = ode.step_size or first[0]
+            start(ode.t, ode.y.copy())
+            return self._ode
+
         def stepper(state, t_start, t_end):
             t0 = time.perf_counter()
             if self._ode is None:
-                y0 = state.data.ravel().copy()
-                if n_extra:
-                    y0 = np.concatenate([y0, self.pde.get_extra()])
-                start(t_start, y0)
+                start(t_start, np.concatenate([state.data.ravel(), np.atleast_1d(self.pde.get_extra())]))
             ode = self._ode
-            while ode.t < t_end:
-                if ode.status == "finished":
-                    # a kink of the driving: restart so the order is not lost across it
-                    first[0] = ode.step_size if ode.step_size else first[0]
-                    start(ode.t, ode.y.copy())
-                    ode = self._ode
-                n_conv, n_fail = _NEWTON["converged"], _NEWTON["failed"]
-                t_before = ode.t
-                jac_times.clear()
-                msg = ode.step()
-                if _COUNTING:
-                    conv = _NEWTON["converged"] - n_conv
-                    fail = _NEWTON["failed"] - n_fail
-                    accepted = 1 if ode.t != t_before else 0
-                    # Radau also re-evaluates J at the new point after accepting a step;
-                    # only the evaluations after a Newton failure are refreshes
-                    refresh = sum(1 for tj in jac_times if tj != ode.t or self.method == "BDF")
-                    self.info["newton_failures"] += fail
-                    self.info["rejected_steps"] += max(conv - accepted, 0) + max(fail - refresh, 0)
-                if ode.status == "failed" or not np.all(np.isfinite(ode.y)):
-                    self._diagnose(ode, K, msg)
-                self.info["steps"] += 1
-                self.info["nlu"] += getattr(ode, "nlu", 0) - self.info.get("_nlu_last", 0)
-                self.info["_nlu_last"] = getattr(ode, "nlu", 0)
-                if n_extra and self.pde.after_step(ode.t, ode.y):
-                    # the locked layer changed (redeposition, compaction): restart cleanly
-                    if ode.t < t_end:
-                        first[0] = ode.step_size or first[0]
-                        start(ode.t, ode.y.copy())
-                        ode = self._ode
+            try:
+                while ode.t < t_end:
+                    if ode.status == "finished":
+                        # a kink of the driving: restart so the order is not lost across it
+                        ode = restart_here(ode)
+                    n_conv, n_fail = _NEWTON["converged"], _NEWTON["failed"]
+                    t_before = ode.t
+                    jac_times.clear()
+                    msg = ode.step()
+                    if _COUNTING:
+                        conv = _NEWTON["converged"] - n_conv
+                        fail = _NEWTON["failed"] - n_fail
+                        accepted = 1 if ode.t != t_before else 0
+                        # Radau also re-evaluates J at the new point after accepting a step;
+                        # only the evaluations after a Newton failure are refreshes
+                        refresh = sum(1 for tj in jac_times if tj != ode.t or self.method == "BDF")
+                        self.info["newton_failures"] += fail
+                        self.info["rejected_steps"] += max(conv - accepted, 0) + max(fail - refresh, 0)
+                    if ode.status == "failed" or not np.all(np.isfinite(ode.y)):
+                        self._diagnose(ode, K, msg)
+                    self.info["steps"] += 1
+                    self.info["nlu"] += getattr(ode, "nlu", 0) - self.info.get("_nlu_last", 0)
+                    self.info["_nlu_last"] = getattr(ode, "nlu", 0)
+                    # py-pde's post-step hook of the PDE, on the accepted state
+                    if n_extra:
+                        self.pde.set_extra(ode.y[nstate:])
+                    data = ode.y[:nstate].reshape(shape).copy()
+                    pdata = self.info["post_step_data"]
+                    if isinstance(pdata, dict):
+                        pdata["restart"] = False
+                    new, self.info["post_step_data"] = post_step_hook(data, ode.t, pdata)
+                    changed = not np.array_equal(new, ode.y[:nstate].reshape(shape))
+                    wants = isinstance(self.info["post_step_data"], dict) and self.info["post_step_data"].get("restart")
+                    if (changed or wants) and ode.t < t_end:
+                        # the hook changed the state or the right-hand side: a multistep
+                        # history across that is wrong, so the stepper starts afresh
+                        ode.y[:nstate] = np.ravel(new)
+                        ode = restart_here(ode)
+                        self.info["hook_restarts"] += 1
+                    stop.check(ode.t) if ode.t < t_end else None
+            except stop.StopRequested:
+                state.data[:] = ode.y[:nstate].reshape(shape)
+                if n_extra:
+                    self.pde.set_extra(ode.y[nstate:])
+                self.info["t_stopped"] = float(ode.t)
+                self.info["wall_time_steps"] += time.perf_counter() - t0
+                raise
             if ode.t == t_end:
                 y = ode.y
             else:
@@ -186,25 +207,15 @@ class BDFSolver(SolverBase):
         bad = np.where(~np.isfinite(y))[0]
         if bad.size:
             i = int(bad[0])
-            what = f"u in cell {i}" if i < K else f"ln T in cell {i - K}"
+            what = f"u in cell {i}" if i < K else (f"ln T in cell {i - K}" if i < 2 * K else
+                                                   self.pde.extra_names[i - 2 * K])
             raise SolverFailure(f"non-finite {what} at t = {t:.6g} s")
-        u, w = y[:K], y[K:2 * K]
-        out = np.empty(2 * K)
-        D = op.new_diag(K)
-        P = self.pde.P.copy()
-        dm = (y[2 * K] if getattr(self.pde, "n_extra", 0) else self.pde.M) / K
-        ok = op.evaluate(u, w, dm, self.pde.N(t), self.pde.N.slope(t), self.pde.u_L(t), 0.0,
-                         P, out[:K], out[K:], D)
-        detail = "" if ok else " (the wall conditions or the volume constraint could not be solved there)"
-        jmin = int(np.argmin(w))
-        raise SolverFailure(
-            f"time integration failed at t = {t:.6g} s: {msg}{detail}; step size {ode.step_size:.3g} s, "
-            f"min T = {math.exp(w[jmin]):.3g} m2/s2 in cell {jmin}, S = {-D[op.R_TAU, 0]:.6g} Pa"
-        )
+        raise SolverFailure(f"time integration failed at t = {t:.6g} s: {msg}; step size {ode.step_size:.3g} s, "
+                            + self.pde.describe(t, y))
 
 
 class RadauSolver(BDFSolver):
     """Radau IIA (order 5) variant of :class:`BDFSolver`."""
 
-    name = "radau"
+    name = "transient-radau"
     method = "Radau"

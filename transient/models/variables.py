@@ -1,0 +1,102 @@
+"""Catalogue of the output variables a model records: name, units (UDUNITS), long name, shape.
+
+A model declares which of these it records (:meth:`ShearModel.output_variables`) and
+computes them per record (:meth:`ShearModel.records`); the netCDF writer writes whatever
+it is given and takes its metadata from here. A new output variable is added here and to
+the ``records`` of the model that computes it.
+
+``dims`` is ``()`` for a series against time, ``("cell",)`` or ``("face",)`` for a profile,
+``("bin",)`` for the per-bin state of a locked layer. ``group`` decides what a scene's
+``[output]`` switches keep: "series" always, "budget" with ``budgets = true``, "profile"
+with ``profiles = true`` (``u`` and ``lnT`` always, the exact state for restarts), "state"
+always (the integrated unknowns).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Var(NamedTuple):
+    units: str
+    long_name: str
+    dims: tuple = ()
+    group: str = "series"
+    comment: str = ""
+    standard_name: str = ""
+
+
+_MOM = "dPdt = F_lower + F_upper (+ P_remap with a locked layer), exact to round-off at every record"
+_ENE = ("dEdt = Q_heat - Q_diss + Q_comp + q_lower + q_upper (+ E_remap with a locked layer), exact to "
+        "round-off at every record")
+
+VARIABLES: dict[str, Var] = {
+    # series
+    "S": Var("Pa", "shear stress on the upper plate"),
+    "N": Var("Pa", "normal load on the upper plate"),
+    "H": Var("m", "height of the sample"),
+    "u_L": Var("m s-1", "lower-plate speed"),
+    "M_s": Var("kg m-2", "shearing mass per unit area (M_T when all of the sample shears)"),
+    "Delta": Var("m", "shear-layer thickness"),
+    "slip_upper": Var("m s-1", "slip velocity at the upper plate, u_w - 0"),
+    "slip_lower": Var("m s-1", "slip velocity at the lower plate, u_L - u_w"),
+    # momentum and PT-energy budgets
+    "P_x": Var("kg m-1 s-1", "x-momentum per unit area of the shear layer (the whole sample without a locked layer)",
+               group="budget"),
+    "dPdt": Var("Pa", "time derivative of P_x (with a locked layer including the change of the cell mass "
+                      "M_layer/K)", group="budget", comment=_MOM),
+    "F_lower": Var("Pa", "x-force per unit area of the lower wall of the shear layer on it (the lower plate, or "
+                         "the surface of the locked layer)", group="budget"),
+    "F_upper": Var("Pa", "x-force per unit area of the upper plate on the sample", group="budget"),
+    "E_PT": Var("J m-2", "pseudo-thermal energy per unit area, sum of (3/2) T dm over the shear layer",
+                group="budget"),
+    "dEdt": Var("W m-2", "time derivative of E_PT (with a locked layer including the change of the cell mass "
+                         "M_layer/K)", group="budget", comment=_ENE),
+    "Q_heat": Var("W m-2", "collisional shear work (PT source)", group="budget"),
+    "Q_diss": Var("W m-2", "collisional dissipation (PT sink)", group="budget"),
+    "Q_comp": Var("W m-2", "compression work of the collisional pressure", group="budget"),
+    "q_lower": Var("W m-2", "PT flux from the lower wall of the shear layer into it (the lower plate, or the "
+                            "locked layer)", group="budget"),
+    "q_upper": Var("W m-2", "PT flux from the upper wall into the sample", group="budget"),
+    # with a locked layer
+    "M_s_dot": Var("kg m-2 s-1", "rate of change of the shear-layer mass M_layer (yield > 0, redeposition < 0)",
+                   group="budget"),
+    "P_remap": Var("Pa", "x-momentum carried into the shear layer by the mass crossing the interface",
+                   group="budget", comment="M_s_dot times the upwind velocity at the interface: u_L on yield, the "
+                                           "bottom cell's u on redeposition"),
+    "E_remap": Var("W m-2", "pseudo-thermal energy carried into the shear layer by the mass crossing the interface",
+                   group="budget", comment="1.5 M_s_dot times the upwind T at the interface: T_in on yield, the "
+                                           "bottom cell's T on redeposition"),
+    "P_sample": Var("kg m-1 s-1", "x-momentum per unit area of the whole sample: shear layer plus locked layer "
+                                  "moving with the lower plate", group="budget"),
+    "dP_sample_dt": Var("Pa", "time derivative of P_sample", group="budget",
+                        comment="dP_sample_dt = F_plate + F_upper; F_plate = F_lower + M_s_dot (u_in - u_L) + "
+                                "(M_T - M_layer) du_L/dt, u_in = u_L on yield, the bottom cell's u on redeposition"),
+    "F_plate": Var("Pa", "x-force per unit area of the lower plate on the sample (on the locked layer)",
+                   group="budget"),
+    "gap": Var("m", "H_target - H: height of the cell the sample does not fill (0 while the volume constraint holds)"),
+    "M_locked": Var("kg m-2", "mass of the locked layer, summed over the locked bins below the interface"),
+    "mass_defect": Var("kg m-2", "M_layer + M_locked - M_T (zero to round-off: mass is exact)"),
+    "M_layer": Var("kg m-2", "mass of the shear layer including the seed (integrated state)", group="state"),
+    # profiles
+    "u": Var("m s-1", "velocity", ("cell",), "state"),
+    "lnT": Var("1", "natural log of T in m2 s-2 (integrated state)", ("cell",), "state"),
+    "T": Var("m2 s-2", "granular temperature", ("cell",), "profile"),
+    "nu": Var("1", "solids fraction", ("cell",), "profile"),
+    "p_c": Var("Pa", "collisional pressure", ("cell",), "profile"),
+    "N_f": Var("Pa", "frictional normal stress", ("cell",), "profile"),
+    "sigma_yy": Var("Pa", "total normal stress", ("cell",), "profile"),
+    "tau": Var("Pa", "shear stress tau_xy (negative in forward shear)", ("face",), "profile"),
+    "tau_c": Var("Pa", "collisional part of tau_xy, mu_c du/dy", ("face",), "profile"),
+    "tau_f": Var("Pa", "frictional part of tau_xy, N_f sin(phi) sgn(du/dy)", ("face",), "profile"),
+    "q": Var("W m-2", "upward pseudo-thermal energy flux", ("face",), "profile"),
+    "dudy": Var("s-1", "shear rate du/dy", ("face",), "profile"),
+    "state_locked": Var("1", "1 where the cell is locked (not shearing), else 0", ("cell",), "profile"),
+    # heights (auxiliary coordinates of the profiles)
+    "y": Var("m", "height of the cell centre above the lower plate", ("cell",), "coordinate"),
+    "y_face": Var("m", "height of the cell face above the lower plate", ("face",), "coordinate"),
+    # locked-layer bins
+    "bin_state": Var("1", "state of the sample material: 0 shearing, 1 locked as prepared, 2 redeposited, "
+                          "3 compacted", ("bin",), "state"),
+    "bin_nu": Var("1", "solids fraction at which the material is locked (0 where it shears)", ("bin",), "state"),
+}
