@@ -2,7 +2,7 @@ r"""Benchmark of the transient solver on the default start-up, against py-pde's 
 
 What it simulates
 -----------------
-The default start-up (MODEL.md §3, §8): glass (table 2), load N = 1000 Pa, the lower plate
+The default start-up (docs/model.md §5, docs/numerics.md §8): glass (table 2), load N = 1000 Pa, the lower plate
 ramped from rest to u_L = 1.2 m/s in 0.2 s, 64 cells in the mass coordinate, the whole
 sample at rest with T = 1e-8 m²/s², integrated to t = 5 s, where it has settled onto the
 steady solution. Then a smoother stretch: from the settled state at 1.2 m/s the plate is

@@ -25,7 +25,7 @@ until the state reached from rest by raising u_L at that load has H = H_t:
   read, and N iterated by secant on ln N from the steady solver's N until
   |H − H_t|/H_t < 1e-4 (each iterate a fresh run from rest; 1–2 runs of 1–3 s each);
 * for comparison the complete-shearing curves of figures 3 and 4 (steady, constant ν̄):
-  dashed with table 2's Fr, dotted with Fr/100 (MODEL.md §7).
+  dashed with table 2's Fr, dotted with Fr/100 (docs/model.md §11.2).
 
 The paper quotes no numbers for figures 10 and 11 (only Savage & Sayed's data points, which
 are not reproduced here), so none are marked. Writes outputs/constant_volume_partial.nc

@@ -2,7 +2,7 @@ r"""Extreme parameters: does every run settle on the steady solution, or stop wi
 
 What it simulates
 -----------------
-Start-ups in load mode (MODEL.md §3, §8) from the default (glass, N = 1000 Pa, u_L ramped
+Start-ups in load mode (docs/model.md §5, docs/numerics.md §8) from the default (glass, N = 1000 Pa, u_L ramped
 from rest to 1.2 m/s in 0.2 s, T = 1e-8 m²/s² at rest, 32 cells) with one thing pushed to
 an extreme per case: the frictional exponent n = 40 (the default) and 80; loads 1e2 … 1e5 Pa
 (ν within 1e-3 of ν0 = 0.65 at 1e5 Pa); plate speeds 1e-3 … 20 m/s; e_p = 0.5 … 0.99 with

@@ -7,7 +7,7 @@ Makes, in ``outputs/`` (created if needed):
 * ``fig3_glass_stresses.png``: normal stress N and shear stress S (Pa) on the upper plate
   against u_L/√(gd) for the glass beads at ν̄ = 0.522, 0.507, 0.491, 0.477; each curve starts
   at its terminus of complete shearing (○). Solid: table 2 (Fr = 3.65e-32 Pa); dashed: the
-  variant with Fr/100 (MODEL.md §7). The paper's terminus 5.65 √(gd) (ν̄ = 0.522) is marked.
+  variant with Fr/100 (docs/model.md §11.2). The paper's terminus 5.65 √(gd) (ν̄ = 0.522) is marked.
 * ``fig4_polystyrene_stresses.png``: the same for polystyrene, ν̄ = 0.524, 0.504, 0.483, 0.461.
 * ``fig5a_velocity.png``, ``fig5b_temperature.png``, ``fig5c_pc_ratio.png``: profiles of
   u/√(gd), T/(gd) and p_c/σ_yy against y/d for the glass beads at ν̄ = 0.522, at the
@@ -15,7 +15,7 @@ Makes, in ``outputs/`` (created if needed):
   abscissa of 5(a) mark u_L (as in the paper); the paper's terminus 5.65 is marked.
 * ``fig6_temperature_ew09.png``: T/(gd) profiles for preset ``glass-fig6`` (e_w = 0.9,
   Fr = 2e-37 Pa) at ν̄ = 0.522, u_L/√(gd) = 6.5, 8, 10.54, with each wall labelled PT source
-  or sink (D − W < 0 or > 0, MODEL.md §4). This preset's own terminus is 6.46, so the lowest
+  or sink (D − W < 0 or > 0, docs/model.md §4.3). This preset's own terminus is 6.46, so the lowest
   curve is at 6.5.
 * ``paper_figures.json``: the numbers behind the figures (termini, N, S, wall budgets).
 

@@ -15,7 +15,7 @@ Makes, in ``outputs/`` (created if needed):
 * ``partial_SN_fixed_Ms.png``: S/N of a shear layer of fixed mass against u_L from
   0.5 to 60 m/s at 160 Pa, beside each mass's yield line: why the paper's plateau
   (0.23 M_T) ends near 3.5 m/s. S/N dips only 0.8 % below the yield line, then rises to
-  the dilute collisional limit, which does not depend on u_L (README, §3.3).
+  the dilute collisional limit, which does not depend on u_L (docs/validation.md §5).
 
 Run time: about 8 s of CPU with the default parameters (~330 steady solves of ~10 ms
 for figure 8, two histories of ~2 s for figure 9, plus the numba start-up); measured

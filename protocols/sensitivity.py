@@ -1,4 +1,4 @@
-"""Sensitivity checks behind numbers quoted in the README: regularisation widths at a
+"""Sensitivity checks behind numbers quoted in docs/validation.md: regularisation widths at a
 redeposition point, the 160 Pa regrowth under parameter variants, and discrete forms of the
 terminus criterion.
 

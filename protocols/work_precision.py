@@ -2,7 +2,7 @@ r"""Work–precision study of the transient solver against stock alternatives.
 
 What it simulates
 -----------------
-(1) The start-up transient of MODEL.md §8: glass, N = 1000 Pa, u_L ramped from rest to
+(1) The start-up transient of docs/numerics.md §8: glass, N = 1000 Pa, u_L ramped from rest to
     1.2 m/s in 0.2 s, T = 1e-8 m²/s² at rest; observed: the shear stress on the upper plate
     S(t) and the height H(t) at t = 0.1, 0.3 and 1.0 s.
     Reference: BDF at rtol = 1e-10 (atol_u = 1e-12 m/s, atol_lnT = 1e-10) on 128 and 256

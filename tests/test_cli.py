@@ -72,7 +72,7 @@ def test_steady_volume_mode_json(volume_0522):
     assert r["H"] == pytest.approx(GLASS_MT / (GLASS_RHO * 0.522), rel=1e-12)
     assert r["M_T"] == GLASS_MT and r["M_s"] == GLASS_MT and r["Delta"] == r["H"]  # complete shearing
     assert r["u_L"] == 1.2
-    # MODEL.md §7: with table 2's Fr, N_f(0.522) ≈ 1.9e4 Pa carries almost all of the load,
+    # docs/model.md §11.2: with table 2's Fr, N_f(0.522) ≈ 1.9e4 Pa carries almost all of the load,
     # so S/N sits just above sin φ (measured N = 19272 Pa, S/N = 0.4258)
     assert 1.7e4 < r["N"] < 2.2e4
     assert SIN_PHI < r["S"] / r["N"] < SIN_PHI + 0.02
@@ -95,7 +95,7 @@ def test_steady_load_mode_json(load_1000):
     assert r["nu_mean"] == pytest.approx(GLASS_MT / (GLASS_RHO * r["H"]), rel=1e-12)
     assert 0.45 < r["S"] / r["N"] < 0.50  # measured 0.4787: collisional stress adds to N_f sin φ
     w = r["wall"]
-    # wall energy condition (MODEL.md §4): PT flux from the material into a wall = D − W
+    # wall energy condition (docs/model.md §4.3): PT flux from the material into a wall = D − W
     assert w["q_top"] == pytest.approx(w["D_top"] - w["W_top"], rel=1e-8)  # q is upward
     assert -w["q_bottom"] == pytest.approx(w["D_bottom"] - w["W_bottom"], rel=1e-8)
     assert w["D_top"] > w["W_top"]  # e_w = 0.5: both plates are PT sinks here
@@ -120,7 +120,7 @@ def test_terminus_json():
     r = ok_json(cli("terminus", "--material", "glass", "--nu-mean", "0.522", "--json"))
     assert {"uL_min", "uL_min_over_sqrt_gd", "u_L", "N", "S", "H", "M_T", "nu_mean", "converged"} <= set(r)
     assert r["converged"] is True and r["nu_mean"] == 0.522
-    # MODEL.md §7: grid-converged ≈ 5 % above the paper's 5.65 (measured 5.8995 at 41 cells)
+    # docs/model.md §11.1: grid-converged ≈ 5 % above the paper's 5.65 (measured 5.8995 at 41 cells)
     assert 5.8 < r["uL_min_over_sqrt_gd"] < 6.1
     assert r["uL_min_over_sqrt_gd"] == pytest.approx(r["uL_min"] / math.sqrt(G * GLASS_D), rel=1e-12)
     assert r["u_L"] == r["uL_min"]

@@ -1,4 +1,4 @@
-"""Constitutive closures (MODEL.md §2): derivatives, singularities, dilute limits, N_f.
+"""Constitutive closures (docs/model.md §3): derivatives, singularities, dilute limits, N_f.
 
 Every number here is a physical statement or an exact identity; see the comments.
 """
@@ -145,7 +145,7 @@ def test_f5_vanishes_for_elastic_particles():
 
 
 # --------------------------------------------------------------------------------
-# the frictional normal stress of table 2 (MODEL.md §7)
+# the frictional normal stress of table 2 (docs/model.md §11.2)
 
 def test_Nf_glass_at_0522():
     nf = cl.Nf(0.522, GLASS.Fr, GLASS.n, GLASS.nu0, 0.0, 0.0)

@@ -1,6 +1,6 @@
 """Numerical properties of the transient integration (transient.pde + transient.solver).
 
-Every check here runs the start-up of MODEL.md §8 (glass, N = 1000 Pa, u_L ramped from rest
+Every check here runs the start-up of docs/numerics.md §8 (glass, N = 1000 Pa, u_L ramped from rest
 to 1.2 m/s in 0.2 s, T = 1e-8 m²/s² at rest) on a coarse grid (16 cells) and inspects the
 solver's output through the documented API: convergence with the tolerance, a jump of the
 plate speed in mid-run, the height as the sum of the cell volumes and the time-integrated

@@ -1,4 +1,4 @@
-"""Quasi-static partial shearing (paper §3.3, MODEL.md §5 and §7): glass beads of table 2.
+"""Quasi-static partial shearing (paper §3.3, docs/model.md §7 and §11): glass beads of table 2.
 
 The paper's numbers (figures 8 and 9, text of §3.3): H0/d = 5.31; N = 160 Pa: no yield at
 u_L = 0.05 m/s; at 0.25 m/s M_s/M_T ≈ 0.12, Δ/d ≈ 0.75, H/d ≈ 5.42; growth until

@@ -254,7 +254,7 @@ def test_terminus_grid_convergence(termini):
 def test_terminus_converged_value_above_paper(termini):
     x = [termini[K]["uL_min"] / GLASS.sqrt_gd for K in GRIDS]
     conv = richardson(x)
-    # MODEL.md §7: a converged solution lies about 5 % above the paper's 5.65
+    # docs/model.md §11.1: a converged solution lies about 5 % above the paper's 5.65
     assert conv == pytest.approx(5.9045, abs=0.002)
     assert 0.03 < conv / PAPER_TERMINUS - 1 < 0.07
     # and the load there: friction carries it (N_f(0.522) ≈ 1.9e4 Pa)
@@ -339,7 +339,7 @@ def test_first_order_walls_explain_paper_terminus(fd_termini):
 # PT-energy exchange with the walls: figures 5(b) and 6
 #
 # q is the upward PT flux. At the upper plate the flux from the material into the wall is
-# q_top = D − W, at the lower plate it is −q_bottom = D − W (MODEL.md §4); a wall is a
+# q_top = D − W, at the lower plate it is −q_bottom = D − W (docs/model.md §4.3); a wall is a
 # source of pseudo-thermal energy for the material when D − W < 0 (slip work exceeds
 # inelastic wall dissipation), a sink when D − W > 0.
 

@@ -25,7 +25,7 @@ def param_vector(
     """Parameter vector P for :func:`transient.operator.evaluate`.
 
     bottom: "plate" (the driven lower plate: e_w, δ, φ') or "interface" (the surface of a
-    locked layer: e_i = e_p, tan δ_i = sin φ, φ'_i = 0.6 by default, MODEL.md §4).
+    locked layer: e_i = e_p, tan δ_i = sin φ, φ'_i = 0.6 by default, docs/model.md §4.5).
     volume: constant-volume mode with the height ``H_target`` (m); N is then computed.
     """
     P = np.zeros(op.NPARAM)

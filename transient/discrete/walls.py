@@ -12,7 +12,7 @@ normal-stress balance at the wall). The two conditions are
 with the gradients at the face from a one-sided quadratic through the wall and the two
 nearest cell centres (second order). :func:`wall_solve` tries a 2×2 Newton iteration,
 then nested bracketed one-dimensional solves (both residuals are monotone), and finally the
-two-point gradient, which always has a root (module README: cold beds heated from inside).
+two-point gradient, which always has a root (docs/numerics.md §12: cold beds heated from inside).
 
 The result array (length ``NWALL``) holds, by the named slots below, the two residuals,
 the stress, flux, ν_w, the collisional work in the half cell next to the wall, D, W, the

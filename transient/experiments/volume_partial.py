@@ -1,5 +1,5 @@
 r"""Partial shearing at constant volume: N iterated until the height matches (paper §3.3–§4,
-figures 10 and 11; MODEL.md §5).
+figures 10 and 11; docs/model.md §7.4).
 
 Savage & Sayed's cell holds the depth of the sample and measures the load. For a target mean
 solids fraction ν̄ the height is H_t = M_T/(ρ_p ν̄) (m). The paper's procedure (end of §3.3):

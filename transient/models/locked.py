@@ -1,4 +1,4 @@
-r"""Partial shearing in time: a shear layer at the upper plate over a locked layer (MODEL.md §5).
+r"""Partial shearing in time: a shear layer at the upper plate over a locked layer (docs/model.md §8).
 
 The sample of mass M_T is split at the interface m = M_s(t): above it the shear layer
 (the finite-volume operator on K cells of mass M_s/K each, lower wall = the surface of

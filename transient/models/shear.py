@@ -1,6 +1,6 @@
 r"""The unsteady frictional–collisional layer as a py-pde PDE class.
 
-The mathematical definition (MODEL.md §3), in the mass coordinate m (mass per unit area
+The mathematical definition (docs/model.md §5), in the mass coordinate m (mass per unit area
 above a point; m = 0 at the upper plate, m = M at the lower plate, ∂/∂y = −ρ_p ν ∂/∂m)::
 
     ∂u/∂t        = −∂τ/∂m,                     τ = μ_c ∂u/∂y + N_f(ν) sin φ sgn(∂u/∂y)

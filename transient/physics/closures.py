@@ -1,4 +1,4 @@
-"""Constitutive closures of Johnson & Jackson (1987), corrected as in MODEL.md §1–2.
+"""Constitutive closures of Johnson & Jackson (1987), corrected as in docs/model.md §3 and §10.
 
 One implementation serves the steady and the transient solvers. The scalar kernels
 (``*_s``) are numba-compiled and are what the finite-volume operator calls; the public

@@ -9,7 +9,7 @@ Presets
     Table 2 of the paper with δ = atan(sin φ) (the paper's definition; table 2 prints the
     rounded 22.9°).
 ``glass-fr100``, ``polystyrene-fr100``
-    The same with Fr divided by 100 (MODEL.md §7: with table 2's Fr the frictional
+    The same with Fr divided by 100 (docs/model.md §11.2: with table 2's Fr the frictional
     stress carries almost all the load at ν̄ = 0.522; Fr/100 restores the paper's fig. 5c).
 ``glass-fig6``
     Figure 6 of the paper: e_w = 0.9, Fr = 2e-37 Pa.

@@ -1,7 +1,7 @@
 r"""A vertex-centred finite-difference solver of the paper's steady equations (3.1)–(3.7).
 
 This is an *experiment*, not a production solver. It exists to test one hypothesis of
-MODEL.md §7: that the paper's terminus of complete shearing, u_L/√(gd) ≈ 5.65 at ν̄ = 0.522
+docs/model.md §11.1: that the paper's terminus of complete shearing, u_L/√(gd) ≈ 5.65 at ν̄ = 0.522
 (figure 5a), is the grid-converged value (≈ 5.90 with the finite-volume operator of
 :mod:`transient.operator`) shifted by first-order one-sided differences at the walls on the
 paper's 11–31 grid points (§3.1: "11 grid points are used when only the stress and the
@@ -9,7 +9,7 @@ mean bulk density are required, but a 31-point grid is introduced whenever profi
 are required").
 
 What it solves. The same steady, fully developed physics as :mod:`transient.steady`
-(MODEL.md §2–4), written in dimensional form on ``points`` equally spaced vertices
+(docs/model.md §3, §4, §6), written in dimensional form on ``points`` equally spaced vertices
 y_i = i h, h = H/(points − 1), i = 0 at the lower (driven) plate, i = points − 1 at the
 upper plate — the layout of the paper's Y = y/Δ grid:
 

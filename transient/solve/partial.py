@@ -1,4 +1,4 @@
-r"""Quasi-static partial shearing (Johnson & Jackson 1987, §3.3; MODEL.md §5).
+r"""Quasi-static partial shearing (Johnson & Jackson 1987, §3.3; docs/model.md §7).
 
 A sample of total mass M_T per unit area (kg/m²) is packed overconsolidated at the uniform
 solids fraction ν1 between a lower plate driven at u_L (m/s) and an upper plate loaded by N
@@ -453,7 +453,7 @@ def _scan_from_zero(ctx: _Ctx, u_L, ra, f0):
 def history(mat: Material, N: float, uL_up, uL_down, points: int = 41) -> list[dict]:
     """Quasi-static response to raising u_L through ``uL_up`` and then lowering it through
     ``uL_down`` (m/s), starting from rest (overconsolidated, M_s = 0, H = H0), under the
-    load N (Pa). MODEL.md §5 / paper §3.3:
+    load N (Pa). docs/model.md §7.3 / paper §3.3:
 
     * at each speed the state is updated from the previous M_s: if the layer of mass M_s
       has S above the yield line, the locked material yields and M_s grows to the next

@@ -20,7 +20,7 @@ of the same height equation. The Newton matrix is the load-mode banded one borde
 the column ∂F/∂s and the row ∂H/∂(ln T, s), solved with one banded factorisation, two
 right-hand sides and a scalar Schur complement: O(K) work per iteration instead of the
 2K evaluations and O(K³) LU of a dense finite-difference Jacobian (the former volume
-mode; timings in the README). After every step s is re-solved from the height, so each
+mode; timings in docs/performance.md §2). After every step s is re-solved from the height, so each
 iterate holds H = H_target exactly (see :func:`_solve`).
 
 ``points`` is the number of cells (finite volumes of equal mass); quantities are SI.
