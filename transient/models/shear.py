@@ -18,7 +18,7 @@ from .base import Evaluation, ShearModel, fixed_mass_budgets, layer_record, stac
 
 class GranularShearPDE(ShearModel):
     r"""Unsteady plane shear of a granular layer between a driven and a loaded plate
-    (Johnson & Jackson 1987, made unsteady; docs/model.md §3).
+    (Johnson & Jackson 1987, made unsteady; docs/model.md §2 and §5).
 
     In the mass coordinate :math:`m` (mass per unit area above a point; :math:`m = 0` at
     the upper plate, :math:`m = M` at the lower plate, :math:`\partial_y = -\rho_p \nu
@@ -40,9 +40,11 @@ class GranularShearPDE(ShearModel):
     :math:`u_L(t)`). Mass is conserved exactly: every cell keeps its mass.
 
     The normal-stress balance is the quasi-static vertical momentum: the acoustic time
-    :math:`\sqrt{\rho_p \nu H^2 / (\partial\sigma/\partial\nu)}` ≈ 1e-5 s is far below the
-    shear and thermal times (0.01–1 s); the bulk-viscous normal stress is dropped with it,
-    consistently in σ_yy and in the energy balance (it vanishes in every steady state).
+    :math:`\sqrt{\rho_p \nu H^2 / (\partial\sigma/\partial\nu)}` ≈ 1e-3 s (glass at 1000 Pa,
+    ∂σ/∂ν ≈ 2e5 Pa) is below the shear-diffusion time of the layer (≈ 0.1 s), so the model
+    describes processes slower than about 10 ms (docs/model.md §5.2); the bulk-viscous normal
+    stress is dropped with it, consistently in σ_yy and in the energy balance (it vanishes
+    in every steady state).
 
     Load mode: N(t) is prescribed, H(t) follows. Volume mode: H = H_target is held and
     N(t) is what makes the cells fill it. Fields ``u`` (m/s) and ``lnT`` (ln of T in
