@@ -32,21 +32,40 @@ def settled_025(tmp_path_factory):
     return run_scene(sc, out, progress=False, figure=False)
 
 
-def test_shear_layer_grows_to_the_yield_line_point(settled_025):
-    """From rest to 0.25 m/s: settled M_s/M_T, Δ/d, H/d equal the steady yield-line point within 1 %."""
+def test_a_start_up_in_0p2_s_grows_the_layer_past_the_yield_line_point(settled_025):
+    """From rest to 0.25 m/s in 0.2 s (the scene): the stress at the interface overshoots the
+    yield line while u_L rises, and what has yielded stays, so the settled layer is thicker
+    than the quasi-static yield-line point (measured +2.7 %, limit of the finite-rate law:
+    t_i = 1e-3, 1e-4, 1e-5 give +2.2, +2.6, +2.7 %) and its stress has fallen below the line;
+    still the paper's numbers (quasi-static) within 5 %."""
     ds = settled_025.dataset
     assert settled_025.status == "steady"
     M_yield = partial.yield_intersection(GLASS, 160.0, 0.25, points=K)
-    qs = partial.from_rest(GLASS, 160.0, 0.25, points=K)
-    assert rel(float(ds.M_s[-1]), M_yield) < 0.01
-    assert rel(float(ds.Delta[-1]), qs.Delta) < 0.01
-    assert rel(float(ds.H[-1]), qs.H) < 0.01
-    # and the paper's numbers within 5 %
-    assert rel(float(ds.M_s[-1]) / GLASS.M_T, 0.12) < 0.05
+    M = float(ds.M_s[-1])
+    assert 0.015 < M / M_yield - 1 < 0.04
+    sig_b = 160.0 + GLASS.g * M
+    assert float(ds.S[-1]) < sig_b * GLASS.tan_phi_y * (1 - 1e-4)
+    assert rel(M / GLASS.M_T, 0.12) < 0.05
     assert rel(float(ds.Delta[-1]) / GLASS.d, 0.75) < 0.05
     assert rel(float(ds.H[-1]) / GLASS.d, 5.42) < 0.05
-    # the shear stress sits on the yield line of the packing below the layer
-    sig_b = 160.0 + GLASS.g * float(ds.M_s[-1])
+
+
+@pytest.mark.slow
+def test_a_slow_start_up_settles_on_the_yield_line_point():
+    """From rest to 0.25 m/s in 3 s: settled M_s/M_T, Δ/d, H/d equal the steady yield-line
+    point (measured +0.31 % in M_s, the overshoot of a finite ramp) and the shear stress sits
+    on the yield line of the packing below the layer."""
+    sc = load_scene(SCENE, sets=[f"run.points={K}", "history.u_L=[[0.0, 0.0], [3.0, 0.25]]"])
+    r = run_scene(sc, None, progress=False, figure=False)
+    ds = r.dataset
+    assert r.status == "steady"
+    M_yield = partial.yield_intersection(GLASS, 160.0, 0.25, points=K)
+    qs = partial.from_rest(GLASS, 160.0, 0.25, points=K)
+    M = float(ds.M_s[-1])
+    assert 0 <= M / M_yield - 1 < 5e-3
+    assert rel(float(ds.Delta[-1]), qs.Delta) < 0.01
+    assert rel(float(ds.H[-1]), qs.H) < 0.01
+    sig_b = 160.0 + GLASS.g * M
     assert rel(float(ds.S[-1]), sig_b * GLASS.tan_phi_y) < 1e-3
 
 
@@ -76,42 +95,53 @@ def test_no_shear_layer_at_low_speed(tmp_path):
 
 
 @pytest.mark.slow
-def test_settled_state_does_not_depend_on_the_interface_rate_constant(tmp_path):
-    """Driven slowly (0 -> 0.25 m/s in 3 s), the settled layer is the yield-line point for a
-    rate constant t_i of 0.01 s and of 0.003 s (measured: 0.03 % and 0.2 % from it). Under
-    fast driving the layer keeps what a transient overshoot of S made yield (mass never
-    returns by yield), so there the settled state records the dynamics, as it should."""
-    M_yield = partial.yield_intersection(GLASS, 160.0, 0.25, points=K)
-    got = []
-    for ti in (0.01, 0.003):
-        sc = load_scene(SCENE, sets=[f"run.points={K}", "history.u_L=[[0.0, 0.0], [3.0, 0.25]]",
-                                     f"physics.yield_time={ti}"])
-        r = run_scene(sc, tmp_path / f"ti{ti}.nc", progress=False, figure=False)
+def test_bar_a_fast_start_up_settles_at_the_limit_of_the_finite_rate_law():
+    """The issue's bar: partial_glass.toml (32 cells) with u_L 0 -> 1 m/s in 0.02 s settles at
+    the same M_s with the default interface law (the rate-independent limit) as with the
+    finite-rate law at t_i = 1e-5 s, within 0.5 % (measured 0.607021 and 0.606572 M_T,
+    7.4e-4), and the finite-rate law converges to it at first order in t_i (1e-4: 0.60258,
+    error 7.3e-3; ratio 9.9, order 0.99). The step count stays that of the finite-rate law
+    (measured 406 against 405 at t_i = 1e-4; t_i = 1e-9 took 69 000 steps in 10 min and did
+    not get past 0.011 s)."""
+    got, steps = {}, {}
+    for ti in (0.0, 1e-4, 1e-5):
+        sets = ["history.u_L=[[0,0],[0.02,1.0]]"] + ([f"physics.yield_time={ti}"] if ti else [])
+        r = run_scene(load_scene(SCENE, sets=sets), None, progress=False, figure=False)
         assert r.status == "steady"
-        got.append(float(r.dataset.M_s[-1]))
-        assert rel(got[-1], M_yield) < 5e-3
-    assert rel(got[0], got[1]) < 5e-3
+        got[ti] = float(r.dataset.M_s[-1])
+        steps[ti] = r.summary["steps"]
+    lim = got[0.0]
+    assert rel(got[1e-5], lim) < 5e-3
+    e4, e5 = rel(got[1e-4], lim), rel(got[1e-5], lim)
+    assert 0.8 < np.log10(e4 / e5) < 1.2
+    assert got[1e-4] < got[1e-5] < lim  # the finite rate lags behind the limit
+    assert steps[0.0] < 1.5 * steps[1e-4]
 
 
 @pytest.mark.slow
-def test_redeposited_state_does_not_depend_on_the_interface_rate_constant():
-    """1000 Pa: a layer grown at 2 m/s, then u_L lowered to 0.1 m/s (10 s ramps): the
-    redeposited layer settles where the bottom stress meets the sliding friction, for a rate
-    constant t_i of 0.01 s and 0.003 s alike, on the curve's end of the steady solver
-    (measured: 0.24514 M_T for both, 5e-10 apart; curve end 0.24566 M_T, −0.2 %, the
-    wall smoothing eps_slip)."""
+def test_redeposition_converges_to_the_limit_at_first_order():
+    """1000 Pa: a layer grown at 2 m/s, then u_L lowered to 0.1 m/s (10 s ramps): the bottom of
+    the layer redeposits until its stress meets the sliding friction. The finite-rate law
+    converges to the limit (measured: limit 0.24260 M_T; t_i = 1e-3: 0.24408, 1e-4: 0.24276,
+    errors 6.1e-3, 6.6e-4, order 0.97). The settled point lies 1.3 % below the steady
+    solver's curve end (0.24566 M_T): lowering u_L in 10 s makes the layer's bottom stress
+    lag below its steady value, and the extra redeposited mass stays (30 s ramps: −0.6 %,
+    100 s: −0.33 %; the −0.2 % left is the wall smoothing eps_slip)."""
     from transient.physics.switches import Physics
 
     end = partial.curve_end(GLASS, 1000.0, 0.1, points=K)
-    got = []
-    for ti in (0.01, 0.003):
+    got = {}
+    for ti in (0.0, 1e-3, 1e-4):
         res = run_staircase(GLASS, uL_levels=[2.0, 0.1], N_levels=[1000.0] * 2, points=K, ramp=10.0,
                             physics=Physics(yield_time=ti))
         assert all(lev.settled for lev in res.levels)
-        got.append(res.levels[-1].M_s)
-        assert got[-1] < 0.9 * res.levels[0].M_s  # it did redeposit
-        assert rel(got[-1], end) < 0.01
-    assert rel(got[0], got[1]) < 1e-6
+        assert res.levels[-1].M_s < 0.9 * res.levels[0].M_s  # it did redeposit
+        got[ti] = res.levels[-1].M_s
+    lim = got[0.0]
+    assert -0.02 < lim / end - 1 < 0
+    e3, e4 = rel(got[1e-3], lim), rel(got[1e-4], lim)
+    assert 0.8 < np.log10(e3 / e4) < 1.2
+    assert lim < got[1e-4] < got[1e-3]  # the finite rate redeposits less
 
 
 @pytest.mark.slow
@@ -180,15 +210,15 @@ def test_up_and_down_staircase_matches_the_quasi_static_sequence():
 
 K_EV = 12  # cells of the event run
 # glass at 160 Pa, overconsolidated: u_L 0 -> 1 m/s in 0.2 s (a layer grows from the seed to
-# 0.33 M_T), held, then 1 -> 0.05 m/s in 0.3 -> 0.4 s (the bottom of the layer stops shearing
-# at t = 0.383 s and redeposits, at about 2 kg m-2 s-1 once u_L = 0.05 m/s)
+# 0.35 M_T), held, then 1 -> 0.05 m/s in 0.3 -> 0.4 s (the bottom of the layer stops shearing
+# at t = 0.381 s and redeposits, at about 200 kg m-2 s-1, down to 0.079 M_T at 0.4 s)
 EVENT_SETS = [f"run.points={K_EV}", "history.u_L=[[0.0, 0.0], [0.2, 1.0], [0.3, 1.0], [0.4, 0.05]]",
               "run.until=0.7", "output.interval=0.00025", "run.rtol=1e-8"]
 
 
 @pytest.fixture(scope="module")
 def events_run():
-    """The yield-then-redeposition run (~4 s of CPU; 2801 records, kept in memory only)."""
+    """The yield-then-redeposition run (~20 s of CPU at rtol 1e-8; 2801 records, kept in memory only)."""
     sc = load_scene(SCENE, sets=EVENT_SETS)
     return sc, run_scene(sc, None, progress=False, figure=False)
 
@@ -234,7 +264,7 @@ def test_locked_layer_file_has_the_interface_budgets(settled_025):
 def test_budgets_are_identities_at_every_record_through_yield_and_redeposition(events_run):
     """Instantaneous budgets at each of the 2801 records (0.25 ms apart) of a run with a
     growing and then a redepositing layer, to round-off of the largest term (measured: P
-    1e-16, E 5e-16, sample 4e-16). Mass: M_layer + M_locked = M_T to 1e-12 M_T at every
+    3e-16, E 5e-16, sample 4e-16). Mass: M_layer + M_locked = M_T to 1e-12 M_T at every
     record (measured 2e-16), with M_locked summed over the locked bins of the snapshot."""
     sc, res = events_run
     ds = res.dataset
@@ -257,35 +287,53 @@ def test_budgets_are_identities_at_every_record_through_yield_and_redeposition(e
 # (window, what happens in it, Simpson tolerances for M_layer, P_x, E_PT, P_sample)
 WINDOWS = [
     ((0.01, 0.2), "yield", (1e-3, 3e-4, 1e-4, 1e-2)),
-    ((0.32, 0.4), "redeposition starts", (1e-3, 3e-4, 1e-4, 1e-2)),
+    ((0.32, 0.4), "redeposition starts", (1e-2, 3e-3, 1e-3, 1e-2)),
     ((0.385, 0.4), "redeposition", (1e-3, 3e-4, 1e-4, 1e-2)),
 ]
+
+
+def _integral(t, R, switches):
+    """∫ R dt over the records t by Simpson's rule, split at the switches of the limit's set
+    (times in s): there the interface speed jumps (it starts and stops at once), so the one
+    interval holding a switch t_e is integrated with the rate of its left record up to t_e
+    and that of its right record after it."""
+    total, i0 = 0.0, 0
+    for te in sorted(x for x in switches if t[0] < x < t[-1]):
+        k = int(np.searchsorted(t, te)) - 1  # t[k] < te <= t[k+1]
+        if k > i0:
+            total += simpson(R[i0:k + 1], x=t[i0:k + 1])
+        total += R[k] * (te - t[k]) + R[k + 1] * (t[k + 1] - te)
+        i0 = k + 1
+    if len(t) - 1 > i0:
+        total += simpson(R[i0:], x=t[i0:])
+    return total
 
 
 def test_time_integrated_budgets_close_across_yield_and_redeposition(events_run):
     """X(t2) − X(t1) = ∫ (net source) dt by Simpson's rule on the stored records (0.25 ms),
     for the layer mass (source M_s_dot), P_x (F_lower + F_upper + P_remap), E_PT (Q_heat −
     Q_diss + Q_comp + q_lower + q_upper + E_remap) and the whole sample's P_sample (F_plate
-    + F_upper), in three windows: [0.01, 0.2] s, the layer grows from the seed to 0.33 M_T
-    (yield starts at 0.022 s); [0.32, 0.4] s, u_L falls from 1 to 0.05 m/s, the stress at the
-    bottom drops below the sliding friction N_f sin φ and the first bins are redeposited at
-    0.384 s (``events``); [0.385, 0.4] s, the layer redeposits down to 0.124 M_T. Windows end at
+    + F_upper), in three windows: [0.01, 0.2] s, the layer grows from the seed to 0.348 M_T
+    (yield starts at 0.0226 s); [0.32, 0.4] s, u_L falls from 1 to 0.05 m/s, the stress at the
+    bottom drops below the sliding friction N_f sin φ at 0.38104 s and the layer redeposits at
+    once (``events``); [0.385, 0.4] s, the layer redeposits down to 0.079 M_T. Windows end at
     kinks of u_L (0.2, 0.4 s), where the rates are still smooth, and start after them: just
     after a kink the stresses change within ~1 ms (the layer's inertia), which no quadrature
-    on the records can follow.
+    on the records can follow. Under the rate-independent limit the interface speed jumps
+    where the interface starts or stops; the quadrature is split there (``_integral``).
 
     Error relative to ∫|net source| dt over the window, measured with 12 cells (run.rtol = 1e-8):
                      M_layer   P_x      E_PT     P_sample
-        yield        6.9e-6    1.2e-6   5.1e-7   1.5e-7
-        onset        2.3e-4    9.1e-5   1.4e-5   2.2e-6
-        redeposition 8.5e-5    3.1e-5   1.4e-5   5.3e-6
-    The onset and redeposition windows are quadrature: the redeposition rate switches on within
-    ~1 ms (M_layer 4.4e-3 at 0.5 ms spacing). Without the interface terms the budgets fail by
-    far (measured with the earlier shear-rate redeposition rule: P_x 2.5 in the yield window,
-    77 in a redeposition window; E_PT 1.8; P_sample without the redeposition term
-    Ṁ_s(u_{K−1} − u_L) of F_plate 0.13); evaluating the records with the bins of the end of
-    the run (weaker redeposited material under the growing layer) puts ∫ M_s_dot dt at 3 times
-    the mass change in the yield window.
+        yield        5.9e-5    1.1e-5   5.0e-6   1.5e-6
+        onset        3.5e-3    1.2e-3   2.5e-4   6.6e-6
+        redeposition 8.6e-5    1.8e-4   1.9e-4   2.0e-5
+    The onset window is quadrature: the interface starts redepositing at ~400 kg m-2 s-1 and
+    relaxes to 200 within 1 ms, a spike inside the one record interval that holds the switch.
+    Without the interface terms the budgets fail by far (measured with an earlier shear-rate
+    redeposition rule: P_x 2.5 in the yield window, 77 in a redeposition window; E_PT 1.8;
+    P_sample without the redeposition term Ṁ_s(u_{K−1} − u_L) of F_plate 0.13); evaluating the
+    records with the bins of the end of the run (weaker redeposited material under the
+    growing layer) puts ∫ M_s_dot dt at 3 times the mass change in the yield window.
     """
     sc, res = events_run
     ds = res.dataset
@@ -299,7 +347,9 @@ def test_time_integrated_budgets_close_across_yield_and_redeposition(events_run)
         "E_PT": (ds.E_PT.values, (ds.Q_heat - ds.Q_diss + ds.Q_comp + ds.q_lower + ds.q_upper + ds.E_remap).values),
         "P_sample": (ds.P_sample.values, (ds.F_plate + ds.F_upper).values),
     }
-    redeposits = [e[0] for e in json.loads(ds.attrs["events"]) if e[1] == "redeposit"]
+    events = json.loads(ds.attrs["events"])
+    redeposits = [e[0] for e in events if e[1] == "redeposit"]
+    switches = [e[0] for e in events if e[1].startswith("interface")]
     for (a, b), what, tols in WINDOWS:
         w = (t > a - 1e-9) & (t < b + 1e-9)
         assert np.count_nonzero(w) % 2 == 1  # an even number of intervals for Simpson
@@ -317,5 +367,5 @@ def test_time_integrated_budgets_close_across_yield_and_redeposition(events_run)
             change = X[w][-1] - X[w][0]
             scale = trapezoid(np.abs(R[w]), t[w])
             assert abs(change) > 0.5 * scale  # the window sees a real change
-            err = abs(change - simpson(R[w], x=t[w])) / scale
+            err = abs(change - _integral(t[w], R[w], switches)) / scale
             assert err < tol, (label, what, err)

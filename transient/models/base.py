@@ -14,6 +14,12 @@ What a model provides:
 * ``make_post_step_hook`` (py-pde's hook, called by every solver after an accepted step):
   bookkeeping between steps; it sets ``post_step_data["restart"]`` when the right-hand
   side changed discontinuously, so that a multistep method starts afresh;
+* ``event_functions(K)`` → ``ev(t, y)`` (an array) or None, and ``handle_event(t, y, k)``:
+  switches of the model's law at state events. After each accepted step an implicit
+  stepper looks for upward zero crossings of ``ev`` inside the step (on its dense output),
+  cuts the step at the first one, calls ``handle_event`` there and restarts from the state
+  it returns; at the start of an integration it calls ``handle_event(t0, y0, None)``.
+  Events are recomputed after every switch (their meaning may depend on the law in force);
 * ``steady_quantities(ev, t)``: the values and scales of the steady criterion;
 * ``snapshot()`` / ``records(...)``: what is stored per output record and the output
   variables computed from it (budgets included), with ``output_variables()`` naming them;
@@ -122,6 +128,17 @@ class ShearModel(PDEBase):
             return state_data, post_step_data
 
         return hook, {"restart": False}
+
+    def event_functions(self, K: int):
+        """``ev(t, y)`` → array of event values of the law in force (an event is an upward
+        zero crossing), or None: the default has no events."""
+        return None
+
+    def handle_event(self, t: float, y: np.ndarray, k: int | None) -> np.ndarray:
+        """Act on event ``k`` of :meth:`event_functions` located at t (s) in the flattened
+        state y (k = None: the start of an integration, make the law consistent with y);
+        returns the state to continue from. The default does nothing."""
+        return y
 
     # steady criterion ---------------------------------------------------------------
     def steady_quantities(self, ev: Evaluation, t: float) -> tuple[np.ndarray, np.ndarray]:

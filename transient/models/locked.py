@@ -58,10 +58,13 @@ import numpy as np
 from pde import CartesianGrid
 
 from ..discrete import operator as op
+from ..discrete.interface import bottom_wall
 from ..discrete.jacobian import du_step
 from ..discrete.layout import Diagnostics, cell_nu, nu_at_bottom_wall, set_mass_rate, stress_at_bottom
 from ..discrete.normal_stress import frictional_stress
 from ..discrete.parameters import param_vector
+from ..discrete.walls import NWALL
+from ..physics.closures import f2
 from ..physics.compiled import jit
 from ..physics.history import History
 from ..physics.params import Material
@@ -70,18 +73,29 @@ from ..physics.yield_law import KIND_CRITICAL, L_SINPHI, law_vector, mu_yield_L,
 from .base import Evaluation, ShearModel, layer_record, stack
 from .bins import STATE_COMPACTED, STATE_REDEPOSITED, LockedLayer
 
+# interface laws (``LockedLayerPDE.law``): the finite-rate law, and the three sets of the
+# rate-independent limit (the interface held, on the yield line, at the redeposition point)
+LAW_RATE, LAW_HELD, LAW_YIELD, LAW_REDEPOSIT = 0, 1, 2, 3
+LAW_NAMES = {LAW_RATE: "rate", LAW_HELD: "held", LAW_YIELD: "yield", LAW_REDEPOSIT: "redeposit"}
+# the value recorded as ``interface`` per law: +1 yielding, −1 redepositing, 0 held (and the rate law)
+LAW_SIGN = {LAW_RATE: 0.0, LAW_HELD: 0.0, LAW_YIELD: 1.0, LAW_REDEPOSIT: -1.0}
+# relative perturbation of the directional differences of the interface condition
+_FD_REL = 1e-5
+#: default relaxation time (s) of the residual of the limit's constraint (``_limit_rate``)
+TAU_G = 1e-6
+#: a held interface yields (or redeposits) again only once the stress has moved beyond where
+#: it stopped by this fraction of the strength (of the sliding friction): on a settled layer
+#: the integrator's noise would otherwise switch it on and off at every step with nothing
+#: moving (docs/numerics.md §11: the settled M_s moves by < 1e-6 between 1e-6 and 1e-8)
+EVENT_MARGIN = 1e-6
+
+
 @jit
-def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp, out, D):
-    """Rates of [u, ln T, M_s] of the shear layer; returns False where the operator failed."""
-    Ms = y[2 * K]
-    dm = Ms / K
-    u = y[:K]
-    w = y[K:2 * K]
-    ok = op.evaluate(u, w, dm, N, Ndot, Ub, 0.0, P, out[:K], out[K:2 * K], D)
-    Sb = stress_at_bottom(D, K)
-    sig = N + P[op.GRAV] * Ms
-    # strength interpolated linearly between bin centres: a layered sample then has a
-    # continuous (kinked) yield stress, which an implicit stepper can cross
+def _strength(Ms, sig, bnu, bkind, dmb, lawp):
+    """Yield stress S_y (Pa) of the locked material at the interface m = Ms under σ_b = sig:
+    σ_b max(μ_y, sin φ), interpolated linearly between bin centres (a layered sample then has
+    a continuous, kinked yield stress, which an implicit stepper can cross); loose material
+    compacts instead of joining the layer, hence the floor sin φ."""
     nb = bnu.size
     x = Ms / dmb - 0.5
     i0 = min(max(int(math.floor(x)), 0), nb - 1)
@@ -89,35 +103,148 @@ def _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp
     fr = min(max(x - i0, 0.0), 1.0)
     mu0 = mu_yield_L(bnu[i0], sig, bkind[i0], lawp)
     mu1 = mu_yield_L(bnu[i1], sig, bkind[i1], lawp)
-    # loose material compacts instead of joining the layer
-    mu = (1.0 - fr) * max(mu0, lawp[L_SINPHI]) + fr * max(mu1, lawp[L_SINPHI])
-    Sy = sig * mu
-    rate = 0.0
-    if Sb > Sy and Ms < MT * (1.0 - 1e-9):
-        rate += MT / ti * (Sb - Sy) / Sy
+    return sig * ((1.0 - fr) * max(mu0, lawp[L_SINPHI]) + fr * max(mu1, lawp[L_SINPHI]))
+
+
+@jit
+def _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res):
+    """The active interface condition, zero on it (Pa): S_b − S_y on the yield line,
+    S_b − S_c at a redeposition point; from the two cells next to the interface."""
+    Sb, nuw, ok = bottom_wall(u1, u2, w1, w2, Ms / K, K, N, Ub, P, res)
+    if law == LAW_YIELD:
+        return Sb - _strength(Ms, N + P[op.GRAV] * Ms, bnu, bkind, dmb, lawp)
+    return Sb - frictional_stress(nuw, P) * P[op.SINPHI]
+
+
+@jit
+def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, P, bnu, bkind, dmb, lawp):
+    r"""dM_s/dt (kg m⁻² s⁻¹) that keeps the active interface condition G = 0 (``_gap``).
+    Along the evolution dG/dt = a + b Ṁ_s, with
+
+        a = ∂G/∂x · f + ∂G/∂t      (how fast the frozen interface would leave the condition:
+                                    f the operator's rates, ∂/∂t through u_L(t) and N(t)),
+        b = ∂G/∂M_s + ∂G/∂x · R    (how much moving the interface relieves it: the stretching
+                                    of the cells and R, the remap per unit Ṁ_s, which brings
+                                    in material at u_L, T_in, or takes out the bottom cell's),
+
+    and Ṁ_s = −(a + G/τ_G)/b, so that dG/dt = −G/τ_G: G = 0 is kept, and whatever the
+    discretisation leaves of it decays in τ_G (``tau_G``, s; docs/numerics.md §11: the
+    settled state does not depend on it). G depends on the state only through the two
+    lowest cells, so a and b are central differences of G along (f, 1) and (R, 1), each
+    perturbation a relative 1e-5 of the scale of the quantity it moves. Returns NaN if
+    b ≥ 0: moving the interface would then raise the excess it should remove."""
+    K = u.size
+    dm = Ms / K
+    res = np.empty(NWALL)
+    u1, u2, w1, w2 = u[K - 1], u[K - 2], w[K - 1], w[K - 2]
+    su = _FD_REL * max(abs(Ub), abs(u1), abs(u2), 1e-6)
+    sw = _FD_REL
+    sN = _FD_REL * N
+    sM = _FD_REL * Ms
+    G = _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res)
+    # a: along the frozen-interface evolution
+    r = max(abs(du[K - 1]) / su, abs(du[K - 2]) / su, abs(dw[K - 1]) / sw, abs(dw[K - 2]) / sw,
+            abs(Ndot) / sN, abs(Ubdot) / su)
+    a = 0.0
+    if r > 0.0:
+        h = 1.0 / r
+        gp = _gap(law, u1 + h * du[K - 1], u2 + h * du[K - 2], w1 + h * dw[K - 1], w2 + h * dw[K - 2], Ms, K,
+                  N + h * Ndot, Ub + h * Ubdot, P, bnu, bkind, dmb, lawp, res)
+        gm = _gap(law, u1 - h * du[K - 1], u2 - h * du[K - 2], w1 - h * dw[K - 1], w2 - h * dw[K - 2], Ms, K,
+                  N - h * Ndot, Ub - h * Ubdot, P, bnu, bkind, dmb, lawp, res)
+        a = (gp - gm) / (2.0 * h)
+    # b: along the interface motion (the remap of the law's sign, per unit Ṁ_s)
+    T = np.exp(w)
+    Ru = np.zeros(K)
+    Rw = np.zeros(K)
+    sgn = 1.0 if law == LAW_YIELD else -1.0
+    op.add_remap(u, T, dm, sgn, Ub, Tin, Ru, Rw)
+    r = max(1.0 / sM, abs(Ru[K - 1]) / su, abs(Ru[K - 2]) / su, abs(Rw[K - 1]) / sw, abs(Rw[K - 2]) / sw)
+    h = 1.0 / r
+    gp = _gap(law, u1 + h * Ru[K - 1], u2 + h * Ru[K - 2], w1 + h * Rw[K - 1], w2 + h * Rw[K - 2], Ms + h * sgn,
+              K, N, Ub, P, bnu, bkind, dmb, lawp, res)
+    gm = _gap(law, u1 - h * Ru[K - 1], u2 - h * Ru[K - 2], w1 - h * Rw[K - 1], w2 - h * Rw[K - 2], Ms - h * sgn,
+              K, N, Ub, P, bnu, bkind, dmb, lawp, res)
+    b = sgn * (gp - gm) / (2.0 * h)  # ∂G/∂Ṁ_s per unit (signed) Ṁ_s
+    if not b < 0.0:
+        return math.nan
+    return -(a + G / tau_G) / b
+
+
+@jit
+def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, out, D, evs):
+    """Rates of [u, ln T, M_s] of the shear layer under the interface law ``law`` (LAW_*);
+    ``ti`` (s): the rate constant t_i of the finite-rate law, or τ_G of the limit's
+    constraint (``_limit_rate``); ``evs`` (2) receives the law's event values (see
+    ``LockedLayerPDE.event_functions``). Returns False where the operator failed."""
+    Ms = y[2 * K]
+    dm = Ms / K
+    u = y[:K]
+    w = y[K:2 * K]
+    ok = op.evaluate(u, w, dm, N, Ndot, Ub, 0.0, P, out[:K], out[K:2 * K], D)
+    Sb = stress_at_bottom(D, K)
+    sig = N + P[op.GRAV] * Ms
+    Sy = _strength(Ms, sig, bnu, bkind, dmb, lawp)
     # the bottom of the layer can no longer shear once the stress it carries is below the
     # sliding friction of its own material, N_f(ν_b) sin φ: the exact Coulomb law would then
     # need a reversed shear rate there. A stress test, not a shear-rate test: the smoothed
     # law creeps at |∂u/∂y| ~ ε over a wide range of M_s near a curve's end, so a threshold
     # on the rate fixed the settled M_s only to within that range (8–17 % at 1000 Pa).
     Sc = frictional_stress(nu_at_bottom_wall(D), P) * P[op.SINPHI]
-    if Sb < Sc and Sc > 0.0:
-        rate -= MT / ti * (Sc - Sb) / Sc * (Ms - Mseed) / Ms
+    full = Ms >= MT * (1.0 - 1e-9)
+    rate = 0.0
+    evs[0] = -1.0
+    evs[1] = -1.0
+    if law == LAW_RATE:
+        if Sb > Sy and not full:
+            rate += MT / ti * (Sb - Sy) / Sy
+        if Sb < Sc and Sc > 0.0:
+            rate -= MT / ti * (Sc - Sb) / Sc * (Ms - Mseed) / Ms
+    elif law == LAW_HELD:
+        # events: the stress reaches the yield line; it falls below the sliding friction
+        if not full:
+            evs[0] = (Sb - Sy) / Sy
+        if Ms > Mseed * (1.0 + 1e-9) and Sc > 0.0:
+            evs[1] = (Sc - Sb) / Sc
+    else:
+        rate = _limit_rate(law, u, w, out[:K], out[K:2 * K], Ms, N, Ndot, Ub, Ubdot, Tin, ti, P, bnu, bkind, dmb,
+                           lawp)
+        if not math.isfinite(rate):
+            ok = False
+        if law == LAW_YIELD:
+            # events: the interface would have to move back up; the whole sample shears
+            evs[0] = -rate / MT
+            evs[1] = Ms / MT - (1.0 - 1e-9)
+        else:
+            # events: the interface would have to move down; only the seed is left
+            evs[0] = rate / MT
+            evs[1] = (Mseed - Ms) / MT
     out[2 * K] = rate
     set_mass_rate(D, rate)
-    if rate != 0.0:
+    if rate != 0.0 and math.isfinite(rate):
         T = np.exp(w)
         op.add_remap(u, T, dm, rate, Ub, Tin, out[:K], out[K:2 * K])
     return ok
 
 
 @jit
-def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp, D, uscale):
+def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, D, uscale):
+    """Dense Jacobian of ``_layer_rates`` by forward differences (steps as in
+    :func:`transient.discrete.jacobian.du_step`). Under a moving set of the limit the rates
+    are F = F_op(y) + r(y) Ṁ_s(y), with r the remap per unit Ṁ_s (and 1 in the M_s row), and
+    Ṁ_s itself a difference quotient (``_limit_rate``): differencing it again at the tiny
+    steps the Coulomb smoothing needs would only see its round-off. So there
+    J = ∂F/∂y at fixed Ṁ_s (the same tiny steps) + r ⊗ ∇Ṁ_s, with ∇Ṁ_s by central
+    differences at a relative 1e-4 over the seven unknowns it depends on (u and ln T of
+    the three lowest cells, M_s)."""
     n = 2 * K + 1
     f0 = np.empty(n)
     f1 = np.empty(n)
-    _layer_rates(y, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp, f0, D)
-    J = np.empty((n, n))
+    evs = np.empty(2)
+    _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, f0, D, evs)
+    moving = law == LAW_YIELD or law == LAW_REDEPOSIT
+    Md0 = f0[2 * K]
+    J = np.zeros((n, n))
     yp = y.copy()
     nub = cell_nu(D, K).copy()
     for j in range(n):
@@ -129,10 +256,47 @@ def _layer_jacobian(y, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, l
             h = 1e-7 * y[j]
         yp[j] = y[j] + h
         hh = yp[j] - y[j]
-        _layer_rates(yp, K, N, Ndot, Ub, P, MT, Mseed, ti, Tin, bnu, bkind, dmb, lawp, f1, D)
+        if moving:
+            # the operator and the remap at the fixed interface speed Ṁ_s(y)
+            Ms = yp[2 * K]
+            op.evaluate(yp[:K], yp[K:2 * K], Ms / K, N, Ndot, Ub, 0.0, P, f1[:K], f1[K:2 * K], D)
+            if Md0 != 0.0 and math.isfinite(Md0):
+                op.add_remap(yp[:K], np.exp(yp[K:2 * K]), Ms / K, Md0, Ub, Tin, f1[:K], f1[K:2 * K])
+            f1[2 * K] = Md0
+        else:
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
         for i in range(n):
             J[i, j] = (f1[i] - f0[i]) / hh
         yp[j] = y[j]
+    if moving and math.isfinite(Md0):
+        # r: the rates per unit Ṁ_s (the remap of the law's sign) and 1 in the M_s row
+        sgn = 1.0 if law == LAW_YIELD else -1.0
+        r = np.zeros(n)
+        op.add_remap(y[:K], np.exp(y[K:2 * K]), y[2 * K] / K, sgn, Ub, Tin, r[:K], r[K:2 * K])
+        for i in range(2 * K):
+            r[i] *= sgn
+        r[2 * K] = 1.0
+        us = max(abs(Ub), abs(y[K - 1]), 1e-3)
+        for c in range(7):
+            if c < 3:
+                j = K - 1 - c
+                h = 1e-4 * max(abs(y[j]), us)
+            elif c < 6:
+                j = 2 * K - 1 - (c - 3)
+                h = 1e-4
+            else:
+                j = 2 * K
+                h = 1e-4 * y[j]
+            yp[j] = y[j] + h
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
+            Mp = f1[2 * K]
+            yp[j] = y[j] - h
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
+            yp[j] = y[j]
+            dM = (Mp - f1[2 * K]) / (2.0 * h)
+            if math.isfinite(dM):
+                for i in range(n):
+                    J[i, j] += r[i] * dM
     return J
 
 
@@ -214,7 +378,15 @@ class LockedLayerPDE(ShearModel):
         self.M = mat.M_T  # the whole sample; the layer is M_s
         self.M_seed = physics.seed * mat.M_T
         self.M_s = max(M_s0 if M_s0 is not None else self.M_seed, self.M_seed)
-        self.yield_time = float(physics.yield_time)
+        self.yield_time = float(physics.yield_time)  # 0: the rate-independent limit
+        #: the interface law in force (LAW_*): the finite-rate law, or the set of the limit
+        self.law = LAW_RATE if self.yield_time > 0 else LAW_HELD
+        #: relaxation time (s) of what the discretisation leaves of the limit's constraint
+        #: (docs/numerics.md §11: the settled state does not depend on it)
+        self.tau_G = TAU_G
+        #: (t, law) at every switch of the limit's set, for the records of the past
+        self.law_journal: list[tuple[float, int]] = []
+        self._held_offset = np.zeros(2)  # see event_functions
         self.T_in = float(T_in)
         self.P = param_vector(mat, physics, bottom="interface")
         self.lawp = law_vector(mat)
@@ -237,29 +409,34 @@ class LockedLayerPDE(ShearModel):
     def extra_atol(self) -> np.ndarray:
         return np.array([1e-8 * self.mat.M_T])
 
-    def _args(self, t, bins=None):
+    def _args(self, t, bins=None, law=None):
         nu, kind = (self.locked.nu, self.locked.kind) if bins is None else bins
-        return (self.N(t), self.N.slope(t), self.u_L(t), self.P, self.mat.M_T, self.M_seed,
-                self.yield_time, self.T_in, nu, kind, self.locked.dmb, self.lawp)
+        return (self.N(t), self.N.slope(t), self.u_L(t), self.u_L.slope(t), self.P, self.mat.M_T, self.M_seed,
+                self.law if law is None else law, self.yield_time if self.law == LAW_RATE else self.tau_G, self.T_in,
+                nu, kind, self.locked.dmb,
+                self.lawp)
 
     # rates --------------------------------------------------------------------------
     def evaluate(self, data: np.ndarray, t: float, extra=None, context=None) -> Evaluation:
         """Rates and diagnostics; ``extra`` = [M_s] (kg/m², default the current one),
-        ``context`` = (ν, kind) of the bins as the right-hand side saw them at t (for
-        stored states of the past, see :meth:`LockedLayer.as_of`). The rate of M_s is
-        ``diag.M_s_dot``."""
+        ``context`` = (ν, kind, law) of the bins and the interface law as the right-hand side
+        saw them at t (for stored states of the past, see :meth:`LockedLayer.as_of` and
+        :meth:`law_as_of`). The rate of M_s is ``diag.M_s_dot``."""
         K = data.shape[1]
         M_s = self.M_s if extra is None else float(np.atleast_1d(extra)[0])
         y = np.concatenate([np.ravel(data), [M_s]])
         out = np.empty(2 * K + 1)
         D = op.new_diag(K)
-        ok = _layer_rates(y, K, *self._args(t, context), out, D)
+        bins, law = (None, None) if context is None else (context[:2], context[2] if len(context) > 2 else None)
+        ok = _layer_rates(y, K, *self._args(t, bins, law), out, D, np.empty(2))
         return Evaluation(out[:2 * K].reshape(2, K), Diagnostics(D, K), bool(ok))
 
     def ode_functions(self, K: int):
-        """(fun, jac) of y = [u, ln T, M_s] for the implicit steppers (dense Jacobian); fun
-        returns NaN where the operator failed or M_s left (0, M_T]."""
+        """(fun, jac) of y = [u, ln T, M_s] for the implicit steppers (dense Jacobian), under
+        the interface law in force when they are called; fun returns NaN where the operator
+        failed or M_s left (0, M_T]."""
         D = op.new_diag(K)
+        evs = np.empty(2)
         uscale = max(float(np.max(np.abs(self.u_L.v))), 1e-3)
 
         def fun(t, y):
@@ -267,7 +444,7 @@ class LockedLayerPDE(ShearModel):
             if not y[2 * K] > 0:
                 out[:] = np.nan
                 return out
-            if not _layer_rates(np.ascontiguousarray(y), K, *self._args(t), out, D):
+            if not _layer_rates(np.ascontiguousarray(y), K, *self._args(t), out, D, evs):
                 out[:] = np.nan
             return out
 
@@ -275,6 +452,83 @@ class LockedLayerPDE(ShearModel):
             return _layer_jacobian(np.ascontiguousarray(y), K, *self._args(t), D, uscale)
 
         return fun, jac
+
+    # the rate-independent limit: events between its sets ----------------------------
+    def _raw_events(self, K: int, law: int | None = None):
+        D = op.new_diag(K)
+        out = np.empty(2 * K + 1)
+
+        def ev(t, y):
+            evs = np.empty(2)
+            if not (y[2 * K] > 0 and _layer_rates(np.ascontiguousarray(y), K, *self._args(t, law=law), out, D,
+                                                  evs)):
+                return np.full(2, -1.0)  # an unevaluable trial state is no event
+            return evs
+
+        return ev
+
+    def event_functions(self, K: int):
+        """Event values of the interface law in force, as a function ``ev(t, y)`` → array (2):
+        an event is an upward zero crossing. Held: (S_b − S_y)/S_y (the stress reaches the
+        yield line) and (S_c − S_b)/S_c (it falls below the sliding friction; only above the
+        seed), each less what it was when the interface was last held, if that was ≥ 0, and
+        less ``EVENT_MARGIN`` (a layer held where it stopped, on the line or at a
+        redeposition point, yields or redeposits again only once the stress moves beyond
+        where it stopped). Yielding:
+        −Ṁ_s/M_T (the interface would have to move back up) and M_s/M_T − 1 (all of the
+        sample shears). Redepositing: Ṁ_s/M_T and (M_seed − M_s)/M_T. None under the
+        finite-rate law (it has no events)."""
+        if self.law == LAW_RATE:
+            return None
+        raw = self._raw_events(K)
+
+        def ev(t, y):
+            e = raw(t, y)
+            return e - self._held_offset if self.law == LAW_HELD else e
+
+        return ev
+
+    def handle_event(self, t: float, y: np.ndarray, k: int | None) -> np.ndarray:
+        """Switch the set of the rate-independent limit at the event ``k`` of
+        :meth:`event_functions`, located at t (s) in the state y; k = None at the start of an
+        integration: switch if an event of the set in force already holds there. From the
+        held set the interface starts to yield (k = 0) or to redeposit (k = 1), unless it
+        would then move the wrong way (the stress only touched the line); from either
+        moving set it is held again. The state is continuous across a switch (only dM_s/dt
+        jumps), so y is returned unchanged."""
+        if self.law == LAW_RATE:
+            return y
+        K = (y.size - 1) // 2
+        law0 = self.law
+        if k is None:
+            e = self.event_functions(K)(t, y)
+            k = 0 if e[0] >= 0.0 else (1 if e[1] >= 0.0 else None)
+        if k is not None:
+            if self.law == LAW_HELD:
+                self.law = LAW_YIELD if k == 0 else LAW_REDEPOSIT
+                if self._raw_events(K)(t, y)[0] >= 0.0:
+                    self.law = LAW_HELD
+            else:
+                self.law = LAW_HELD
+            if self.law == LAW_HELD:
+                # held from here: its events count from where the stress is now (the
+                # constraint it left holds to ~1e-9 of its scale), plus EVENT_MARGIN
+                self._held_offset = np.maximum(self._raw_events(K, LAW_HELD)(t, y), 0.0) + EVENT_MARGIN
+        if self.law != law0:
+            self.law_journal.append((float(t), self.law))
+            self.events.append((float(t), "interface " + LAW_NAMES[self.law], float(y[-1])))
+        return y
+
+    def law_as_of(self, times) -> list[int]:
+        """The interface law in force at each of ``times`` (s); a switch at t_e counts from t_e on."""
+        times = np.asarray(times, float)
+        law0 = LAW_RATE if self.yield_time > 0 else LAW_HELD
+        if not self.law_journal:
+            return [self.law] * times.size if self.law == LAW_RATE else [law0] * times.size
+        te = np.array([j[0] for j in self.law_journal])
+        laws = [law0] + [j[1] for j in self.law_journal]
+        idx = np.searchsorted(te, times, side="right")
+        return [laws[i] for i in idx]
 
     def make_evolution_rate(self, state, backend):
         raise NotImplementedError("a shear layer over a locked layer has an extra unknown (its mass) that "
@@ -285,8 +539,9 @@ class LockedLayerPDE(ShearModel):
         """After each accepted step (M_s already set by the solver): lock the bins the
         interface has moved up past (redeposition) and compact loose locked material that
         carries more than its strength. ``post_step_data["restart"]`` becomes True when this
-        changed the rates of the current state (the strength below the interface), so that
-        the stepper restarts instead of carrying a history across the discontinuity."""
+        changed the rates of the current state (under the limit: the strength at the
+        interface of a yielding layer, by more than 1e-6 of it: a redeposited bin reached),
+        so that the stepper restarts instead of carrying a history across the discontinuity."""
 
         def hook(state_data, t, post_step_data):
             L = self.locked
@@ -294,17 +549,36 @@ class LockedLayerPDE(ShearModel):
                 L.M_mark = self.M_s
                 return state_data, post_step_data
             before = self.evaluate(state_data, t)
+            Sy0 = self.interface_strength(t)
             if self._lock_and_compact(state_data, t, before):
                 after = self.evaluate(state_data, t)
-                r0 = np.concatenate([before.rates.ravel(), [before.diag.M_s_dot]])
-                r1 = np.concatenate([after.rates.ravel(), [after.diag.M_s_dot]])
-                scale = np.maximum(np.abs(r0), 1e-300)
-                if not np.all(np.abs(r1 - r0) <= 1e-12 * scale + 1e-300):
+                Sy1 = self.interface_strength(t)
+                if self.law == LAW_RATE:
+                    # any change of the rates (through the strength at the interface)
+                    r0 = np.concatenate([before.rates.ravel(), [before.diag.M_s_dot]])
+                    r1 = np.concatenate([after.rates.ravel(), [after.diag.M_s_dot]])
+                    jump = not np.all(np.abs(r1 - r0) <= 1e-12 * np.maximum(np.abs(r0), 1e-300) + 1e-300)
+                else:
+                    # the limit's rates depend on the bins only while the interface yields, and
+                    # only through the strength at the interface (held or redepositing, only
+                    # the events see it, and they are located afresh in every step).
+                    # Compaction just below the interface while the stress rises moves that
+                    # strength by ~1e-9 per step, continuously, and the interface takes it up
+                    # at once: no reason to restart; a redeposited bin changes it by far more.
+                    jump = self.law == LAW_YIELD and abs(Sy1 - Sy0) > 1e-6 * abs(Sy0)
+                if jump:
                     post_step_data["restart"] = True
                     post_step_data["restarts"] = post_step_data.get("restarts", 0) + 1
             return state_data, post_step_data
 
         return hook, {"restart": False, "restarts": 0}
+
+    def interface_strength(self, t: float, M_s: float | None = None) -> float:
+        """Yield stress S_y (Pa) of the locked material at the interface at t (s), with the
+        current bins: (N + g M_s) max(μ_y, sin φ), interpolated between bin centres."""
+        M = self.M_s if M_s is None else float(M_s)
+        L = self.locked
+        return float(_strength(M, self.N(t) + self.P[op.GRAV] * M, L.nu, L.kind, L.dmb, self.lawp))
 
     def _redepositing(self) -> bool:
         """The interface has moved up since the last step, outside the seed region."""
@@ -451,8 +725,8 @@ class LockedLayerPDE(ShearModel):
     def output_variables(self) -> list[str]:
         return ["S", "N", "H", "u_L", "M_s", "Delta", "slip_upper", "slip_lower", "P_x", "dPdt", "F_lower",
                 "F_upper", "E_PT", "dEdt", "Q_heat", "Q_diss", "Q_comp", "q_lower", "q_upper", "M_s_dot", "P_remap",
-                "E_remap", "P_sample", "dP_sample_dt", "F_plate", "M_locked", "mass_defect", "M_layer", "u",
-                "lnT", "T", "nu", "p_c", "N_f", "sigma_yy", "tau", "tau_c", "tau_f", "q", "dudy", "state_locked",
+                "E_remap", "P_sample", "dP_sample_dt", "F_plate", "M_locked", "mass_defect", "M_layer", "interface",
+                "S_yield", "S_slide", "mu_eff", "u", "lnT", "T", "nu", "p_c", "N_f", "sigma_yy", "tau", "tau_c", "tau_f", "q", "dudy", "state_locked",
                 "y", "y_face", "bin_state", "bin_nu"]
 
     def coordinates(self, K: int) -> dict:
@@ -468,19 +742,28 @@ class LockedLayerPDE(ShearModel):
         interface); heights include the locked layer; M_s ≤ 2 M_seed counts as no shear
         layer (M_s = Δ = 0), ``M_layer`` is the raw layer mass (seed included)."""
         seen = self.locked.as_of(times)
+        laws = self.law_as_of(times)
+        g = self.P[op.GRAV]
         rows = []
         for i, (t, s) in enumerate(zip(times, states)):
             K = s.shape[1]
             M_lay = float(extras[i][0])
-            bud, ev = self.budgets(s, t, M_lay, seen[i])
+            nu_t, kind_t = seen[i]
+            bud, ev = self.budgets(s, t, M_lay, (nu_t, kind_t, laws[i]))
             state_b, nu_b = snapshots[i]
             r = layer_record(self, ev, s, t, M_lay / K, self.locked.height_below(M_lay, nu_b))
             r.update(bud)
             no_layer = M_lay <= 2.0 * self.M_seed
             M_lock = self.locked.mass_locked(M_lay, nu_b)
-            r.update({"M_s": 0.0 if no_layer else M_lay, "Delta": 0.0 if no_layer else ev.diag.H,
+            d = ev.diag
+            moving = LAW_SIGN[laws[i]] if laws[i] != LAW_RATE else float(np.sign(d.M_s_dot))
+            r.update({"M_s": 0.0 if no_layer else M_lay, "Delta": 0.0 if no_layer else d.H,
                       "M_layer": M_lay, "M_locked": M_lock, "mass_defect": (M_lay + M_lock) - self.mat.M_T,
-                      "state_locked": np.zeros(K), "bin_state": state_b, "bin_nu": nu_b})
+                      "state_locked": np.zeros(K), "bin_state": state_b, "bin_nu": nu_b,
+                      "interface": moving,
+                      "S_yield": _strength(M_lay, d.N + g * M_lay, nu_t, kind_t, self.locked.dmb, self.lawp),
+                      "S_slide": frictional_stress(d.nu_wall_bottom, self.P) * self.P[op.SINPHI],
+                      "mu_eff": self.momentum_diffusivity(ev, M_lay)})
             rows.append(r)
         return stack(rows, self.output_variables())
 
@@ -492,6 +775,25 @@ class LockedLayerPDE(ShearModel):
         self.locked.M_mark = self.M_s
         self.locked.has_loose = bool(np.any(_loose_mask(self.locked.nu, self.locked.kind, self.locked.dmb,
                                                         self.N(0.0), self.P[op.GRAV], self.lawp)))
+        if self.law != LAW_RATE:
+            # the set of the limit in force at the record (files without it: held, and the
+            # stepper's start makes it consistent with the state)
+            m = float(last.get("interface", 0.0))
+            self.law = LAW_YIELD if m > 0.5 else (LAW_REDEPOSIT if m < -0.5 else LAW_HELD)
+
+    def momentum_diffusivity(self, ev: Evaluation, M_s: float) -> float:
+        r"""μ_eff (kg² m⁻⁴ s⁻¹): the diffusivity of momentum of the shear layer in the mass
+        coordinate. In it the momentum balance is ∂u/∂t = −∂τ/∂m with the collisional stress
+        μ_c ∂u/∂y = ρ_p ν μ_c ∂u/∂m, a diffusion with D_m = ρ_p ν μ_c (μ_c = ρ_p d √T f₂(ν),
+        the frictional stress is rate-independent and does not diffuse); a disturbance crosses
+        the layer in ∫ dm/√D_m squared, hence μ_eff = (M_s / Σ Δm/√D_m)² (docs/model.md §8.6)."""
+        d = ev.diag
+        P = self.P
+        K = d.K
+        dm = M_s / K
+        mu_c = P[op.RHO] * P[op.DIAM] * np.sqrt(d.T + P[op.TFLOOR]) * f2(d.nu, P[op.ETA], P[op.ALPHA], P[op.NU0])
+        Dm = P[op.RHO] * d.nu * mu_c
+        return float((M_s / np.sum(dm / np.sqrt(Dm))) ** 2)
 
     def height(self, data: np.ndarray, t: float, M_s: float) -> tuple[float, float]:
         """(H, Δ) in m: locked height below M_s plus the layer thickness."""

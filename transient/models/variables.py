@@ -59,8 +59,8 @@ VARIABLES: dict[str, Var] = {
                             "locked layer)", group="budget"),
     "q_upper": Var("W m-2", "PT flux from the upper wall into the sample", group="budget"),
     # with a locked layer
-    "M_s_dot": Var("kg m-2 s-1", "rate of change of the shear-layer mass M_layer (yield > 0, redeposition < 0)",
-                   group="budget"),
+    "M_s_dot": Var("kg m-2 s-1", "interface speed: rate of change of the shear-layer mass M_layer (yield > 0, "
+                                 "redeposition < 0)"),
     "P_remap": Var("Pa", "x-momentum carried into the shear layer by the mass crossing the interface",
                    group="budget", comment="M_s_dot times the upwind velocity at the interface: u_L on yield, the "
                                            "bottom cell's u on redeposition"),
@@ -74,6 +74,14 @@ VARIABLES: dict[str, Var] = {
                                 "(M_T - M_layer) du_L/dt, u_in = u_L on yield, the bottom cell's u on redeposition"),
     "F_plate": Var("Pa", "x-force per unit area of the lower plate on the sample (on the locked layer)",
                    group="budget"),
+    "interface": Var("1", "motion of the interface: 1 yielding, -1 redepositing, 0 held (the set of the "
+                          "rate-independent limit; under the finite-rate law the sign of M_s_dot)", group="state"),
+    "S_yield": Var("Pa", "yield stress of the locked material at the interface, (N + g M_layer) max(mu_y, sin(phi))"),
+    "S_slide": Var("Pa", "sliding friction of the layer's material at the interface, N_f(nu_b) sin(phi): "
+                         "redeposition starts when the stress F_lower falls below it"),
+    "mu_eff": Var("kg2 m-4 s-1", "momentum diffusivity of the shear layer in the mass coordinate, "
+                                 "(M_layer / sum(dm / sqrt(rho_p nu mu_c)))^2 with mu_c the collisional viscosity",
+                  comment="the interface cannot outrun diffusion: M_s ~ sqrt(mu_eff t) at most (docs/model.md 8.6)"),
     "gap": Var("m", "H_target - H: height of the cell the sample does not fill (0 while the volume constraint holds)"),
     "M_locked": Var("kg m-2", "mass of the locked layer, summed over the locked bins below the interface"),
     "mass_defect": Var("kg m-2", "M_layer + M_locked - M_T (zero to round-off: mass is exact)"),

@@ -30,6 +30,15 @@ class Physics:
     eps_shear (1/s), eps_slip (m/s):
         widths of the smoothed Coulomb sign in the bulk and at the walls; 0 selects the
         physical branch of steady forward shear (used by the steady solver).
+    yield_time (s):
+        the interface law of partial shearing (docs/model.md §8.3). 0 (the default): the
+        rate-independent limit t_i → 0, yield and redeposition as constraints (the interface
+        moves exactly as fast as keeps the stress at the interface between the sliding
+        friction and the yield stress). t_i > 0: the finite-rate law
+        dM_s/dt = (M_T/t_i)(S_b − S_y)/S_y, a relaxation time for studying a physical
+        interface rate; it converges to the limit at first order in t_i.
+    seed:
+        mass of the seed layer that always shears at the upper plate, as a fraction of M_T.
     source_rule:
         how the PT sources are integrated over a cell. "fourth-order" (default): Simpson's
         rule for the collisional work, the fourth-order cell mean for the dissipation.
@@ -47,7 +56,7 @@ class Physics:
     T_floor: float = 1e-10
     eps_shear: float = 0.05
     eps_slip: float = 5e-6
-    yield_time: float = 0.01
+    yield_time: float = 0.0
     seed: float = 2e-3
     source_rule: str = "fourth-order"
 
@@ -71,8 +80,9 @@ class Physics:
             raise ParameterError(f"parameter 'eps_shear' = {self.eps_shear!r} s-1 is outside the allowed range >= 0")
         if not (self.eps_slip >= 0):
             raise ParameterError(f"parameter 'eps_slip' = {self.eps_slip!r} m s-1 is outside the allowed range >= 0")
-        if not (self.yield_time > 0):
-            raise ParameterError(f"parameter 'yield_time' = {self.yield_time!r} s is outside the allowed range > 0")
+        if not (self.yield_time >= 0):
+            raise ParameterError(f"parameter 'yield_time' = {self.yield_time!r} s is outside the allowed range >= 0 "
+                                 "(0: the rate-independent limit)")
         if not (0 < self.seed < 0.5):
             raise ParameterError(f"parameter 'seed' = {self.seed!r} is outside the allowed range (0, 0.5)")
 

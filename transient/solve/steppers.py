@@ -6,6 +6,13 @@ stepper is created once and kept alive across tracker intervals: a tracker time 
 by the stepper's dense output, so trackers never shorten or reset the steps. At kinks of
 u_L(t) or N(t) the stepper is restarted, so a kink costs no order of accuracy.
 
+State events (``pde.event_functions``, ``pde.handle_event``; see
+:mod:`transient.models.base`): after each accepted step the stepper looks for an upward
+zero crossing of the model's event values inside the step, locates the first one on the
+step's dense output (:func:`first_event`), cuts the step there, lets the model switch its
+law and restarts from that state; tracker times inside the cut step are served by the cut
+step's dense output.
+
 Names registered with py-pde: ``"bdf"`` (default) and ``"radau"``.
 """
 
@@ -17,6 +24,7 @@ import time
 import numpy as np
 from pde.solvers.base import SolverBase
 from scipy.integrate import BDF, Radau
+from scipy.optimize import brentq
 
 from . import stop
 
@@ -56,6 +64,30 @@ def _install_counters() -> bool:
 _COUNTING = _install_counters()
 
 
+def first_event(ev, e0: np.ndarray, t0: float, ode):
+    """The first upward zero crossing of the event values ``ev(t, y)`` inside the step that
+    ``ode`` just took from t0 (values ``e0`` there): ``((t_event, k), e1)`` with e1 the
+    values at the step's end, or ``(None, e1)``. Each crossing is located by Brent's method
+    on the step's dense output, to round-off in t."""
+    e1 = np.asarray(ev(ode.t, ode.y), float)
+    cross = np.nonzero((e0 < 0.0) & (e1 >= 0.0))[0]
+    if cross.size == 0:
+        return None, e1
+    dense = ode.dense_output()
+    best = None
+    for k in cross:
+        def f(t, k=k):
+            return float(ev(t, dense(t))[k])
+        fa = f(t0)
+        if fa >= 0.0:
+            tk = t0
+        else:
+            tk = brentq(f, t0, ode.t, xtol=1e-15 * max(abs(ode.t), 1e-300), rtol=4 * np.finfo(float).eps)
+        if best is None or tk < best[0]:
+            best = (tk, int(k))
+    return best, e1
+
+
 class SolverFailure(RuntimeError):
     """Time integration could not continue; the message names the failing quantity and time."""
 
@@ -93,7 +125,7 @@ class BDFSolver(SolverBase):
         self.info.update(dt=None, steps=0, nfev=0, njev=0, nlu=0, restarts=0, failed_evaluations=0,
                          rejected_steps=0 if _COUNTING else -1, newton_failures=0 if _COUNTING else -1,
                          stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
-                         atol_lnT=self.atol_lnT, wall_time_steps=0.0, hook_restarts=0)
+                         atol_lnT=self.atol_lnT, wall_time_steps=0.0, hook_restarts=0, events=0)
         fun_pde, jac_pde = self.pde.ode_functions(K)
         post_step_hook = self._make_post_step_hook(state)
         jac_times = []  # times of the Jacobian evaluations within the current step() call
@@ -119,6 +151,8 @@ class BDFSolver(SolverBase):
         cls = BDF if self.method == "BDF" else Radau
         first = [self.first_step if self.first_step else (dt if dt else None)]
         self._ode = None
+        events = self.pde.event_functions(K) if hasattr(self.pde, "event_functions") else None
+        ev = {"e": None, "cut": None}  # event values at the step's start; the last cut step
 
         def start(t, y):
             later = kinks[kinks > t + 1e-12 * max(1.0, abs(t))]
@@ -130,6 +164,8 @@ class BDFSolver(SolverBase):
                             max_step=self.max_step, vectorized=False, **kw)
             self.info["restarts"] += 1
             self.info["_nlu_last"] = 0  # the new stepper counts its LU factorisations from 0
+            if events is not None:
+                ev["e"] = np.asarray(events(t, y), float)
 
         def restart_here(ode):
             first[0] = ode.step_size or first[0]
@@ -139,7 +175,10 @@ class BDFSolver(SolverBase):
         def stepper(state, t_start, t_end):
             t0 = time.perf_counter()
             if self._ode is None:
-                start(t_start, np.concatenate([state.data.ravel(), np.atleast_1d(self.pde.get_extra())]))
+                y0 = np.concatenate([state.data.ravel(), np.atleast_1d(self.pde.get_extra())])
+                if events is not None:
+                    y0 = self.pde.handle_event(t_start, y0, None)  # an event already past at the start
+                start(t_start, y0)
             ode = self._ode
             try:
                 while ode.t < t_end:
@@ -164,6 +203,28 @@ class BDFSolver(SolverBase):
                     self.info["steps"] += 1
                     self.info["nlu"] += getattr(ode, "nlu", 0) - self.info.get("_nlu_last", 0)
                     self.info["_nlu_last"] = getattr(ode, "nlu", 0)
+                    ev["cut"] = None
+                    if events is not None and ode.t != t_before:
+                        hit, e1 = first_event(events, ev["e"], t_before, ode)
+                        if hit is not None:
+                            # cut the step at the event, switch the law there, restart
+                            t_ev, k = hit
+                            ev["stuck"] = ev.get("stuck", 0) + 1 if t_ev == t_before else 0
+                            if ev["stuck"] > 20:
+                                raise SolverFailure(f"state events keep firing at t = {t_ev:.6g} s without "
+                                                    "progress: " + self.pde.describe(t_ev, ode.y))
+                            dense = ode.dense_output()
+                            y_ev = self.pde.handle_event(t_ev, dense(t_ev), k)
+                            if n_extra:
+                                self.pde.set_extra(y_ev[nstate:])
+                            ev["cut"] = (t_before, t_ev, dense)
+                            self.info["events"] += 1
+                            first[0] = ode.step_size or first[0]
+                            start(t_ev, y_ev)
+                            ode = self._ode
+                            stop.check(ode.t) if ode.t < t_end else None
+                            continue
+                        ev["e"] = e1
                     # py-pde's post-step hook of the PDE, on the accepted state
                     if n_extra:
                         self.pde.set_extra(ode.y[nstate:])
@@ -190,6 +251,8 @@ class BDFSolver(SolverBase):
                 raise
             if ode.t == t_end:
                 y = ode.y
+            elif ev["cut"] is not None and ev["cut"][0] <= t_end <= ev["cut"][1]:
+                y = ev["cut"][2](t_end)  # restarted at an event past t_end: no step taken yet
             else:
                 y = ode.dense_output()(t_end)
             state.data[:] = y[:nstate].reshape(shape)

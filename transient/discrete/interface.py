@@ -1,0 +1,48 @@
+"""The stress a layer exerts on its lower wall, from the two cells next to it alone.
+
+The operator's lower-wall stress depends only on the lower wall's speed and normal stress
+and on (u, T, ν) of the two cells next to the wall (:func:`transient.discrete.walls.wall_solve`
+fits its one-sided quadratic through them). Evaluating it without the rest of the layer
+makes the derivatives of an interface condition along a direction of the state cheap: a
+locked-layer model differentiates it to keep its interface on the yield line
+(:mod:`transient.models.locked`, docs/numerics.md §11).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..physics.compiled import jit
+from .layout import GRAV, RHO
+from .normal_stress import solve_nu
+from .walls import NWALL, W_NU, W_TAU, wall_solve
+
+
+@jit
+def bottom_wall(u1, u2, w1, w2, dm, K, N, Ub, P, res):
+    """Stress −τ at the lower wall (Pa) and the solids fraction there, exactly as
+    :func:`transient.discrete.operator.evaluate` computes them (load mode), from the lowest
+    cell (u1 in m/s, w1 = ln T1) and the one above it (u2, w2), the cell mass dm (kg/m²) of
+    a layer of K cells under the load N (Pa), and the lower wall's speed Ub (m/s); ``res``:
+    a work array of the wall solve (length NWALL). Returns (S_b, ν_w, ok)."""
+    g = P[GRAV]
+    rho = P[RHO]
+    T1 = math.exp(w1)
+    T2 = math.exp(w2)
+    nu1 = solve_nu(N + g * (K - 0.5) * dm, T1, P)
+    nu2 = solve_nu(N + g * (K - 1.5) * dm, T2, P)
+    c1 = np.empty(3)
+    c2 = np.empty(3)
+    c1[0], c1[1], c1[2] = u1, T1, nu1
+    c2[0], c2[1], c2[2] = u2, T2, nu2
+    y1 = 0.5 * dm / (rho * nu1)
+    y2 = y1 + 0.5 * dm / rho * (1.0 / nu1 + 1.0 / nu2)
+    uw, Tw, ok = wall_solve(False, Ub, N + g * K * dm, c1, c2, y1, y2, P, res)
+    return -res[W_TAU], res[W_NU], ok
+
+
+def new_wall_work() -> np.ndarray:
+    """Work array for :func:`bottom_wall`."""
+    return np.empty(NWALL)
