@@ -49,7 +49,6 @@ import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from transient.physics import params  # noqa: E402
 from transient.solve import steady  # noqa: E402

@@ -200,7 +200,7 @@ def test_run_writes_netcdf_and_png_and_restarts(tmp_path):
     assert out.is_file() and not out.with_name(out.name + ".part").exists()
     png = out.with_suffix(".png")
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    with xr.open_dataset(out) as ds:
+    with xr.open_dataset(out, decode_times=False) as ds:
         assert ds.attrs["status"] == "steady" and ds.sizes["cell"] == 16
         t_end = float(ds.time[-1])
         S_end = float(ds.S[-1])
@@ -209,7 +209,7 @@ def test_run_writes_netcdf_and_png_and_restarts(tmp_path):
     out2 = tmp_path / "res" / "more.nc"
     p = cli("run", "--restart", out, "-o", out2, "--no-progress", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
-    with xr.open_dataset(out2) as ds:
+    with xr.open_dataset(out2, decode_times=False) as ds:
         assert ds.attrs["status"] == "steady" and ds.attrs["restarted_from"] == str(out)
         assert float(ds.time[-1]) > t_end
         assert abs(float(ds.S[-1]) / S_end - 1) < 1e-6

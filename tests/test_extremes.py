@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,7 @@ import pytest
 
 from transient.io import netcdf as output
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "protocols"))
-import extremes  # noqa: E402
+from transient.experiments import extremes
 
 CAP = 240.0  # s of wall time per case: generous for a 2-core CI machine, the cases take 1–10 s
 

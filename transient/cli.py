@@ -121,7 +121,9 @@ def _cmd_terminus(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .experiments.run import setup
+    # the scene and the output path are checked before the solvers are imported: bad input
+    # is answered at once
+    from .io.netcdf import check_restart, check_writable
     from .io.scene import load_scene
 
     sets = list(args.set or [])
@@ -133,10 +135,22 @@ def _cmd_run(args) -> int:
         if args.scene:
             raise _err(f"give either a scene file or --restart, not both: a restart continues the scene stored in "
                        f"'{args.restart}' (change it with --set)")
+        info = check_restart(args.restart)
+        again = load_scene(text=info["scene"], sets=list(info["sets"]) + sets)
+        if again.t_end <= info["t_last"]:
+            raise _err(f"nothing to do: the restart file already reached t = {info['t_last']:.6g} s "
+                       f"(run.until/t_max = {again.t_end:.6g} s); raise it with --set run.until=...")
+        if args.output:
+            check_writable(args.output)
+        from .experiments.run import setup
+
         run = setup(None, args.output, restart=args.restart, sets=sets, progress=not args.no_progress)
     else:
         scene = load_scene(args.scene, sets=sets)
         out = args.output or str(Path("outputs") / ((Path(args.scene).stem if args.scene else "default") + ".nc"))
+        check_writable(out)
+        from .experiments.run import setup
+
         run = setup(scene, out, progress=not args.no_progress)
     res = run.run()
     s = res.summary
@@ -189,17 +203,35 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv=None) -> int:
+def main(argv=None, early_signals=None, restore=None) -> int:
+    """Run the command line; ``early_signals``: signals recorded before the imports finished,
+    ``restore``: the signal handlers to put back for commands that are not runs."""
+    import signal
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    early = list(early_signals or [])
+    if args.command != "run":
+        for sig, h in (restore or {}).items():
+            signal.signal(sig, h)
+        if early:
+            print("interrupted", file=sys.stderr)
+            return 128 + early[0]
     try:
+        if args.command == "run":
+            from .solve import stop
+
+            with stop.handling_signals(stop.announce_stderr):
+                for sig in early:
+                    stop.request(stop.signal_name(sig))
+                return args.func(args)
         return args.func(args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
     except Exception as e:  # a failed solve or bad input is reported in one line, never as a traceback
         from .physics.params import ParameterError
-        from .solve.steady import NoSolution
+        from .solve.errors import NoSolution
         from .solve.stop import is_interrupt
 
         if isinstance(e, ParameterError):

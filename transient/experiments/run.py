@@ -99,18 +99,12 @@ def make_solver(scene: Scene, eq: ShearModel):
     return SolverBase.from_name(name, eq, **kwargs(scene.data["run"]))
 
 
-def _read_restart(path) -> "object":
-    p = Path(path)
-    if not p.is_file():
-        raise ParameterError(f"restart file '{p}' does not exist")
+def _read_restart(path):
+    netcdf.check_restart(path)
     try:
-        ds = netcdf.open_dataset(p)
-    except Exception as e:  # netCDF4/HDF5 raise OSError, xarray ValueError for non-netCDF input
-        raise ParameterError(f"restart file '{p}' is not a readable netCDF file (truncated or another format): "
-                             f"{type(e).__name__}") from None
-    if "scene_source" not in ds.attrs or "time" not in ds.dims or ds.sizes["time"] == 0 or "lnT" not in ds:
-        raise ParameterError(f"restart file '{p}' was not written by a transient run (no scene, state or records)")
-    return ds
+        return netcdf.open_dataset(path)
+    except Exception as e:  # noqa: BLE001 - netCDF4/HDF5 raise OSError, xarray ValueError
+        raise ParameterError(f"restart file '{path}' cannot be read: {type(e).__name__}: {e}") from None
 
 
 class Run:
@@ -188,7 +182,8 @@ class Run:
 
     def run(self) -> RunResult:
         """Integrate the scene and write its file (and the PNG summary next to it)."""
-        stop.clear()
+        if not self.handle_signals:
+            stop.clear()  # a worker's run starts clean; under signal handling a pending request stands
         sc = self.scene
         run, outp = sc.data["run"], sc.data["output"]
         if math.isfinite(run["wall_limit"]):

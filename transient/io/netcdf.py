@@ -256,3 +256,34 @@ def check_writable(path: str | Path) -> Path:
     if p.exists() and not os.access(p, os.W_OK):
         raise ParameterError(f"output path '{p}' exists and is not writable")
     return p
+
+
+def check_restart(path: str | Path) -> dict:
+    """Check a restart file cheaply (netCDF4 only): it exists, is a netCDF file that opens
+    (not truncated) and was written by a transient run (a stored scene and at least one
+    record of the state). Returns its ``t_last`` (s, the last record), ``scene`` (the stored
+    scene text before overrides) and ``sets`` (the overrides). Raises ParameterError."""
+    from ..physics.params import ParameterError
+
+    p = Path(path)
+    if not p.is_file():
+        raise ParameterError(f"restart file '{p}' does not exist")
+    import netCDF4
+
+    try:
+        with netCDF4.Dataset(p) as nc:
+            attrs = set(nc.ncattrs())
+            ok = ("scene_source" in attrs and "time" in nc.dimensions and nc.dimensions["time"].size > 0
+                  and "lnT" in nc.variables and "u" in nc.variables)
+            if ok:
+                nc.variables["lnT"][-1]  # the last record can be read: the file is not truncated
+                t_last = float(nc.variables["time"][-1])
+                text = nc.getncattr("scene_base") if "scene_base" in attrs else \
+                    nc.getncattr("scene_source").split("\n\n# overrides from the command line")[0]
+                sets = json.loads(nc.getncattr("scene_sets")) if "scene_sets" in attrs else []
+    except (OSError, RuntimeError, IndexError, ValueError) as e:
+        raise ParameterError(f"restart file '{p}' is not a readable netCDF file (truncated or another format): "
+                             f"{type(e).__name__}") from None
+    if not ok:
+        raise ParameterError(f"restart file '{p}' was not written by a transient run (no scene, state or records)")
+    return {"t_last": t_last, "scene": text, "sets": sets}

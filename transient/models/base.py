@@ -11,9 +11,10 @@ What a model provides:
 * ``evaluate(data, t, extra)`` → :class:`Evaluation` (rates, named diagnostics, ok);
 * ``ode_functions(K)`` → ``(fun, jac)`` of the flattened ODE for scipy's steppers (NaN
   rates where the operator failed, so that a stepper shortens its step);
-* ``make_post_step_hook`` (py-pde's hook, called by every solver after an accepted step):
-  bookkeeping between steps; it sets ``post_step_data["restart"]`` when the right-hand
-  side changed discontinuously, so that a multistep method starts afresh;
+* ``make_post_step_hook`` where a model needs bookkeeping between steps (py-pde's hook,
+  called by every solver after an accepted step; a model without it has none): it sets
+  ``post_step_data["restart"]`` when the right-hand side changed discontinuously, so that
+  a multistep method starts afresh;
 * ``steady_quantities(ev, t)``: the values and scales of the steady criterion;
 * ``snapshot()`` / ``records(...)``: what is stored per output record and the output
   variables computed from it (budgets included), with ``output_variables()`` naming them;
@@ -113,15 +114,6 @@ class ShearModel(PDEBase):
     def ode_functions(self, K: int):
         """(fun, jac) of the flattened ODE for scipy's implicit steppers (see module docstring)."""
         raise NotImplementedError
-
-    def make_post_step_hook(self, state, backend="numpy"):
-        """py-pde's post-step hook: ``hook(state_data, t, post_step_data)``. The default
-        does nothing and never asks for a restart."""
-
-        def hook(state_data, t, post_step_data):
-            return state_data, post_step_data
-
-        return hook, {"restart": False}
 
     # steady criterion ---------------------------------------------------------------
     def steady_quantities(self, ev: Evaluation, t: float) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,8 @@ from ..discrete import operator as op
 from ..discrete.jacobian import block_jacobian, block_to_sparse, dense_jacobian
 from ..discrete.layout import Diagnostics
 from ..discrete.parameters import param_vector
-from ..physics.history import History, slope_at, value_at
+from ..physics.history import History
+from ..physics.history_jit import slope_at, value_at
 from ..physics.params import Material
 from ..physics.switches import Physics
 from .base import Evaluation, ShearModel, fixed_mass_budgets, layer_record, stack

@@ -4,36 +4,38 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from .params import ParameterError
 
 
-@nb.njit(cache=True)
-def value_at(t, tt, vv):
-    """Right-continuous piecewise-linear interpolation (a jump [t0, a], [t0, b] gives b at t0)."""
-    i = np.searchsorted(tt, t, side="right")
+def _interval(t: float, tt: np.ndarray) -> int:
+    return int(np.searchsorted(tt, t, side="right"))
+
+
+def value_py(t: float, tt: np.ndarray, vv: np.ndarray) -> float:
+    """Right-continuous piecewise-linear interpolation (a jump [t0, a], [t0, b] gives b at t0);
+    the same arithmetic as the compiled ``history_jit.value_at``, so both give the same bits."""
+    i = _interval(t, tt)
     if i == 0:
-        return vv[0]
+        return float(vv[0])
     if i >= tt.size:
-        return vv[-1]
+        return float(vv[-1])
     dt = tt[i] - tt[i - 1]
     if dt <= 0.0:
-        return vv[i]
-    return vv[i - 1] + (vv[i] - vv[i - 1]) * (t - tt[i - 1]) / dt
+        return float(vv[i])
+    return float(vv[i - 1] + (vv[i] - vv[i - 1]) * (t - tt[i - 1]) / dt)
 
 
-@nb.njit(cache=True)
-def slope_at(t, tt, vv):
+def slope_py(t: float, tt: np.ndarray, vv: np.ndarray) -> float:
     """Right-continuous slope of the piecewise-linear function, unit per second."""
-    i = np.searchsorted(tt, t, side="right")
+    i = _interval(t, tt)
     if i == 0 or i >= tt.size:
         return 0.0
     dt = tt[i] - tt[i - 1]
     if dt <= 0.0:
         return 0.0
-    return (vv[i] - vv[i - 1]) / dt
+    return float((vv[i] - vv[i - 1]) / dt)
 
 
 @dataclass(frozen=True)
@@ -74,11 +76,11 @@ class History:
         return cls(arr[:, 0].copy(), arr[:, 1].copy(), name, unit)
 
     def __call__(self, t: float) -> float:
-        return float(value_at(float(t), self.t, self.v))
+        return value_py(float(t), self.t, self.v)
 
     def slope(self, t: float) -> float:
         """dv/dt on the segment containing t (right-continuous), unit per second."""
-        return float(slope_at(float(t), self.t, self.v))
+        return slope_py(float(t), self.t, self.v)
 
     def kinks(self) -> np.ndarray:
         """Times at which the slope changes (where an integrator must restart to keep its order)."""

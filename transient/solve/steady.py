@@ -40,13 +40,12 @@ from ..physics.closures import f1, f1_s, f2, f5, Nf
 from ..discrete.jacobian import block_jacobian
 from ..discrete.normal_stress import dsigma_dnu, load_for_height
 from ..physics.compiled import jit
+from .errors import NoSolution  # noqa: F401  (raised here; part of this module's interface)
 from ..discrete.parameters import param_vector
 from ..physics.switches import STEADY_PHYSICS, Physics
 from ..physics.params import Material
 
 
-class NoSolution(RuntimeError):
-    """The requested steady state does not exist or could not be found; the message says why."""
 
 
 @dataclass

@@ -18,14 +18,30 @@ import sys
 import threading
 import time
 
-from pde.trackers.base import FinishedSimulation
-
 _SIGNALS = {"SIGINT": 130, "SIGTERM": 143, "SIGHUP": 129}
 
 
-class StopRequested(FinishedSimulation):
-    """Raised by a stepper or tracker to end a run early on request (a signal or a
-    wall-time limit); py-pde's controller ends the run as finished by a tracker."""
+_STOP_TYPE = []
+
+
+def _stop_type():
+    # defined on first use, so that importing this module does not import py-pde (a command
+    # that fails on bad input must answer at once)
+    if not _STOP_TYPE:
+        from pde.trackers.base import FinishedSimulation
+
+        class StopRequested(FinishedSimulation):
+            """Raised by a stepper or tracker to end a run early on request (a signal or a
+            wall-time limit); py-pde's controller ends the run as finished by a tracker."""
+
+        _STOP_TYPE.append(StopRequested)
+    return _STOP_TYPE[0]
+
+
+def __getattr__(name):
+    if name == "StopRequested":
+        return _stop_type()
+    raise AttributeError(name)
 
 
 class _Request:
@@ -33,6 +49,7 @@ class _Request:
         self.reason: str | None = None
         self.deadline = float("inf")
         self.count = 0
+        self.depth = 0  # nesting of handling_signals blocks
 
     def clear(self) -> None:
         self.reason = None
@@ -41,6 +58,11 @@ class _Request:
 
 
 _REQ = _Request()
+
+
+def signal_name(signum: int) -> str:
+    """SIGINT, SIGTERM, … for a signal number."""
+    return signal.Signals(signum).name
 
 
 def request(reason: str) -> None:
@@ -72,7 +94,7 @@ def check(t: float | None = None) -> None:
     reason = requested()
     if reason is not None:
         where = f" at t = {t:.6g} s" if t is not None else ""
-        raise StopRequested(f"stopped by {reason}{where}")
+        raise _stop_type()(f"stopped by {reason}{where}")
 
 
 def exit_code(reason: str | None) -> int:
@@ -96,6 +118,9 @@ def handling_signals(announce=None):
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    if _REQ.depth == 0:
+        clear()  # the outermost block starts a fresh run; nested blocks keep a pending request
+    _REQ.depth += 1
     old = {}
 
     def handler(signum, frame):
@@ -116,6 +141,7 @@ def handling_signals(announce=None):
     try:
         yield
     finally:
+        _REQ.depth -= 1
         for sig, h in old.items():
             signal.signal(sig, h)
 
