@@ -97,5 +97,6 @@ def test_newton_counters_see_the_rejected_attempts_of_a_step():
         return tsolver._NEWTON["converged"] - n0["converged"] - 1, tsolver._NEWTON["failed"] - n0["failed"]
 
     rejected, failed = first_call(0.5)
-    assert rejected >= 2 and failed >= 0
+    # the problem is linear and the Jacobian exact, so Newton never fails: every retry is the error test's
+    assert rejected >= 2 and failed == 0
     assert first_call(1e-8) == (0, 0)

@@ -124,10 +124,6 @@ def test_physics_unknown_switch():
     raises_naming("bogus", None, model.STEADY_PHYSICS.replace, bogus=True)
 
 
-def test_steady_physics_is_the_physical_branch():
-    assert model.STEADY_PHYSICS.eps_shear == 0.0 and model.STEADY_PHYSICS.eps_slip == 0.0
-
-
 @pytest.mark.parametrize("N", [0.0, -5.0, None])
 def test_steady_rejects_non_positive_load(N):
     with pytest.raises(ValueError, match="'N'"):

@@ -323,13 +323,9 @@ def test_a_signal_while_the_records_are_written_loses_nothing(tmp_path, monkeypa
 
 def test_progress_means_something_and_py_pde_noise_is_kept_away(tmp_path, quick_scene):
     """The progress line counts the driving, then the steady criterion's distance, and
-    ends with how the run ended; the explicit solver shows it too; py-pde's tracker-time
-    warning is not printed."""
+    ends with how the run ended; py-pde's tracker-time warning is not printed."""
     r = cli("run", quick_scene, "-o", tmp_path / "p.nc", "--set", 'run.until="steady"', cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "% of the driving" in r.stderr and "settling:" in r.stderr and "steady at t = " in r.stderr
     assert "Spent more time" not in r.stderr + r.stdout
-    r = cli("run", quick_scene, "-o", tmp_path / "e.nc", "--solver", "explicit", "--set", "run.until=0.002",
-            "--set", "output.interval=0.0005", cwd=tmp_path)
-    assert r.returncode == 0, r.stderr
-    assert "% of the until" in r.stderr and "finished at t = 0.002" in r.stderr
+    # (the explicit solver's progress line: tests/test_seams.py)

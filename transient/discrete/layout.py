@@ -110,3 +110,9 @@ def set_mass_rate(D, Mdot):
 def cell_nu(D, K):
     """Solids fractions of the K cells of the evaluation in D (compiled accessor, a view)."""
     return D[R_NU, :K]
+
+
+@nb.njit(cache=True)
+def cell_T(D, K):
+    """Granular temperatures (m²/s²) of the K cells of the evaluation in D (compiled accessor, a view)."""
+    return D[R_T, :K]

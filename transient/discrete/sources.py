@@ -2,7 +2,8 @@
 
 Both are taken beyond the midpoint rule. The collisional work μ_c γ̇² over a cell uses
 Simpson's rule on its two faces and its centre; the dissipation per unit mass is the
-fourth-order cell mean (centre value + Δm² e''/24). Near the terminus of complete shearing
+fourth-order cell mean (centre value + Δm² e''/24; third order in the two wall cells,
+where e'' is one-sided). Near the terminus of complete shearing
 γ̇ falls linearly to zero at the lower plate, and the trapezoid split of each face's
 μ_c γ̇² Δy gave the cell there 50 % too much heat (1/2 against the exact 1/3 of μ_c a² h³):
 the 11-cell terminus was then 1.1 % slow, 0.19 % with these rules. The simpler rules stay

@@ -186,8 +186,6 @@ class Run:
             stop.clear()  # a worker's run starts clean; under signal handling a pending request stands
         sc = self.scene
         run, outp = sc.data["run"], sc.data["output"]
-        if math.isfinite(run["wall_limit"]):
-            stop.set_deadline(float(run["wall_limit"]))
         interval = float(outp["interval"])
         names = self._names()
         file = None
@@ -240,6 +238,8 @@ class Run:
 
         guard = stop.handling_signals(announce) if self.handle_signals else contextlib.nullcontext()
         with guard:
+            if math.isfinite(run["wall_limit"]):  # inside the guard: entering it starts a fresh request
+                stop.set_deadline(float(run["wall_limit"]))
             try:
                 ctl.run(self.state)
                 reason = stop.requested()

@@ -14,7 +14,8 @@ Dimensionless functions of the solids fraction ν (η = (1 + e_p)/2, ν0 = 0.65)
     f5 = 48/√π η(1−η) ν² g0
     N_f = Fr/(ν0 − ν)^n                     (Pa; onset form Fr (ν−ν_min)^m/(ν0−ν)^n)
 
-Dimensional quantities (SI, T the granular temperature in m²/s²) are in :mod:`transient.stress`.
+Dimensional quantities (SI, T the granular temperature in m²/s²) are formed where they are used, in
+:mod:`transient.discrete.operator` and :mod:`transient.discrete.walls` (docs/model.md §3 lists them).
 Every ``d*`` function is the analytic ν-derivative of the function of the same name.
 """
 

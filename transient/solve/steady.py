@@ -38,6 +38,7 @@ from scipy.optimize import brentq
 from ..discrete import operator as op
 from ..physics.closures import f1, f1_s, f2, f5, Nf
 from ..discrete.jacobian import block_jacobian
+from ..discrete.layout import Diagnostics, cell_T, cell_nu
 from ..discrete.normal_stress import dsigma_dnu, load_for_height
 from ..physics.compiled import jit
 from .errors import NoSolution  # noqa: F401  (raised here; part of this module's interface)
@@ -132,9 +133,11 @@ def _height_row(D, dm, N, P, c):
     rho = P[op.RHO]
     H = 0.0
     dHs = 0.0
+    nus = cell_nu(D, K)
+    Ts = cell_T(D, K)
     for j in range(K):
-        nu = D[op.R_NU, j]
-        T = D[op.R_T, j]
+        nu = nus[j]
+        T = Ts[j]
         sig_nu = dsigma_dnu(nu, T, P)
         dH_dnu = -dm / (rho * nu * nu)
         H += dm / (rho * nu)
@@ -371,26 +374,22 @@ def _guess(mat: Material, physics: Physics, K: int, M: float, N: float, u_L: flo
 
 def _result(prob: _Problem, u, w, ok, its, mat: Material) -> SteadyResult:
     du, dw, eok = prob.F(u, w)
-    D = prob.D
     K = prob.K
-    sc = D[op.R_SCAL]
-    N = sc[op.S_N]
-    H = sc[op.S_H]
-    S = -D[op.R_TAU, 0]
-    sig = N + mat.g * (np.arange(K) + 0.5) * prob.dm * (prob.P[op.GRAV] > 0)
+    d = Diagnostics(prob.D, K)
+    sig = d.N + mat.g * (np.arange(K) + 0.5) * prob.dm * (prob.P[op.GRAV] > 0)
     wall = {
-        "u_top": sc[op.S_UWT], "T_top": sc[op.S_TWT], "u_bottom": sc[op.S_UWB], "T_bottom": sc[op.S_TWB],
-        "slip_top": sc[op.S_UWT], "slip_bottom": prob.u_L - sc[op.S_UWB],
-        "dudy_bottom": D[op.R_GAMMA, K], "dudy_top": D[op.R_GAMMA, 0],
-        "q_top": D[op.R_Q, 0], "q_bottom": D[op.R_Q, K],
-        "D_top": sc[op.S_DT], "W_top": sc[op.S_WT], "D_bottom": sc[op.S_DB], "W_bottom": sc[op.S_WB],
-        "tau_spread": float(np.ptp(D[op.R_TAU, : K + 1])),
+        "u_top": d.u_wall_top, "T_top": d.T_wall_top, "u_bottom": d.u_wall_bottom, "T_bottom": d.T_wall_bottom,
+        "slip_top": d.u_wall_top, "slip_bottom": prob.u_L - d.u_wall_bottom,
+        "dudy_bottom": float(d.dudy[K]), "dudy_top": float(d.dudy[0]),
+        "q_top": float(d.q[0]), "q_bottom": float(d.q[K]),
+        "D_top": d.D_top, "W_top": d.W_top, "D_bottom": d.D_bottom, "W_bottom": d.W_bottom,
+        "tau_spread": float(np.ptp(d.tau)),
     }
     return SteadyResult(
-        S=S, N=N, H=H, M_T=prob.M, M_s=prob.M, Delta=H, nu_mean=prob.M / (mat.rho_p * H), u_L=prob.u_L,
+        S=d.S, N=d.N, H=d.H, M_T=prob.M, M_s=prob.M, Delta=d.H, nu_mean=prob.M / (mat.rho_p * d.H), u_L=prob.u_L,
         converged=bool(ok and eok and np.all(np.isfinite(u)) and np.all(np.isfinite(w))),
-        y=D[op.R_Y, :K].copy(), u=u.copy(), T=np.exp(w), nu=D[op.R_NU, :K].copy(),
-        pc_ratio=D[op.R_PC, :K] / sig, wall=wall, w=w.copy(), points=K, iterations=its,
+        y=d.y.copy(), u=u.copy(), T=np.exp(w), nu=d.nu.copy(),
+        pc_ratio=d.p_c / sig, wall=wall, w=w.copy(), points=K, iterations=its,
     )
 
 
