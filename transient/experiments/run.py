@@ -270,7 +270,8 @@ class Run:
             stepping = float(self.solver.info.get("wall_time_steps", prof.get("solver", 0.0)))
             tracking = rec_tr.wall + steady_tr.wall + (prog.wall if prog else 0.0)
             settled = steady_tr.settled_at
-            flush(rec_tr.flushed, len(rec_tr.times)) if rec_tr.flushed < len(rec_tr.times) else None
+            if rec_tr.flushed < len(rec_tr.times):
+                flush(rec_tr.flushed, len(rec_tr.times))
             last = self._last_record(file)
             warnings = self.eq.final_warnings(last, status == "steady") if last is not None else []
             extra = {"wall_time_s": wall, "cpu_time_s": cpu, "wall_time_stepping_s": stepping,
