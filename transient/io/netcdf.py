@@ -6,13 +6,21 @@ Layout. Dimensions ``time`` (unlimited), ``cell`` (from the upper plate down), `
 the heights of the centres ``y`` (time, cell) and of the faces ``y_face`` (time, face)
 are auxiliary coordinates, so profiles plot against height (``ds.u.isel(time=-1).plot(y="y")``).
 
-Time. CF requires ``<unit> since <epoch>`` for a time coordinate, and simulation time has
-no calendar date. The file says ``seconds since 1970-01-01 00:00:00`` (the conventional
-epoch; t = 0 is the start of the run), which keeps it CF-exact for every CF tool. Plain
-``xarray.open_dataset`` therefore decodes ``time`` into datetimes from 1970-01-01;
-:func:`open_dataset` (and ``xarray.open_dataset(path, decode_times=False)``) gives it in
-seconds, as floats, so that ``ds.sel(time=0.5)`` finds the record of t = 0.5 s (record
-times are exact decimal multiples of the output interval).
+Time. CF requires ``<unit> since <epoch>`` for a time coordinate (a variable named
+``time`` is one, whatever its attributes), and simulation time has no calendar date. The
+file says ``seconds since 1970-01-01 00:00:00`` (the conventional epoch; t = 0 is the start
+of the run), which keeps it CF-exact for every CF tool. Plain ``xarray.open_dataset``
+therefore decodes ``time`` into datetimes from 1970-01-01; :func:`open_dataset` (and
+``xarray.open_dataset(path, decode_times=False)``) gives it in seconds, as floats, so that
+``ds.sel(time=0.5)`` finds the record of t = 0.5 s (record times are exact decimal multiples
+of the output interval). The alternatives fail one side: ``units = "s"`` (or renaming the
+dimension) fails the checker's §4.4 or loses ``ds.sel(time=…)``; ``calendar = "none"`` makes
+plain ``xarray.open_dataset`` raise. docs/files.md has the details.
+
+Conventions. ``Conventions = "CF-1.11 CF-1.8"``: the files meet both versions (the CI runs
+the IOOS compliance checker for both); CF-1.11's ``units_metadata`` is an attribute that
+CF-1.8 readers ignore. :func:`cf_dataset` and :func:`write_cf` give any other dataset of
+the project (a sweep summary, a protocol's levels) the same form.
 
 Crash safety. Records go to ``OUT.nc.part`` at checkpoints (every ``checkpoint`` seconds of
 wall time): a checkpoint copies the last complete ``.part`` to a scratch file, appends the
@@ -39,6 +47,8 @@ from .. import __version__
 from ..models.variables import VARIABLES
 
 TIME_UNITS = "seconds since 1970-01-01 00:00:00"
+CONVENTIONS = "CF-1.11 CF-1.8"
+TITLE = "transient: sheared granular layer (Johnson & Jackson 1987)"
 FORMAT_VERSION = 2
 ZLIB = {"zlib": True, "complevel": 4, "shuffle": True}
 
@@ -57,10 +67,12 @@ def _clean_attr(v):
     return json.dumps(v, default=str)
 
 
-def global_attrs(attrs: dict, title: str = "transient: sheared granular layer (Johnson & Jackson 1987)") -> dict:
-    """CF global attributes plus the run's own (values made netCDF-safe)."""
+def global_attrs(attrs: dict, title: str = TITLE) -> dict:
+    """CF global attributes (Conventions, title, institution, source, history, references,
+    comment) plus the run's own ``attrs`` (values made netCDF-safe: bools as 0/1, None as
+    "none", lists and dicts as JSON); ``attrs`` win on a clash."""
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    out = {"Conventions": "CF-1.11", "title": title, "institution": "transient", "source": f"transient {__version__}",
+    out = {"Conventions": CONVENTIONS, "title": title, "institution": "transient", "source": f"transient {__version__}",
            "history": f"{now} written by transient {__version__}: {' '.join(sys.argv) or 'python'}",
            "references": "Johnson, P. C. & Jackson, R. 1987 Frictional-collisional constitutive relations for "
                          "granular materials, with application to plane shearing. J. Fluid Mech. 176, 67-93",
@@ -70,13 +82,133 @@ def global_attrs(attrs: dict, title: str = "transient: sheared granular layer (J
     return {k: _clean_attr(v) for k, v in out.items()}
 
 
-def _time_attrs() -> dict:
+def time_attrs() -> dict:
+    """CF attributes of the ``time`` coordinate: seconds since the start of the run, written
+    against the epoch 1970-01-01 (see the module docstring)."""
     return {"units": TIME_UNITS, "calendar": "standard", "units_metadata": "leap_seconds: none",
             "standard_name": "time", "long_name": "time since the start of the run", "axis": "T"}
 
 
+INDEX_COORDS = {"cell": "cell index from the upper plate down",
+                "face": "face index, 0 = upper wall, K = lower wall",
+                "bin": "locked-layer bin index from the upper plate down"}
+
+
 def _index_coord(n: int, long_name: str) -> tuple:
     return (np.arange(n, dtype=np.int32), {"long_name": long_name, "units": "1", "axis": "Z", "positive": "down"})
+
+
+def cf_dataset(ds, attrs: dict | None = None, *, title: str = TITLE):
+    """A copy of the xarray Dataset ``ds`` in the form the CF checker accepts (cf:1.11 and 1.8).
+
+    - global attributes from :func:`global_attrs` (``ds.attrs`` and ``attrs`` kept, ``attrs``
+      winning);
+    - ``time``, if present, must be in seconds since the start of the run (floats); it gets
+      :func:`time_attrs` (CF units against the 1970 epoch, ``standard_name = "time"``);
+    - ``cell``, ``face`` and ``bin`` (indices) become int32 vertical index coordinates;
+    - a variable named as in :data:`~transient.models.variables.VARIABLES` gets that
+      catalogue's ``units``, ``long_name`` (and ``standard_name``) where it has none;
+    - data variables are transposed to CF's dimension order (other dimensions, then time,
+      then vertical ones; a coordinate in pressure units, such as a swept load ``N`` in Pa,
+      counts as vertical for CF tools);
+    - every numeric variable must then have ``units`` (UDUNITS: "m s-1", "Pa", "1" for a
+      pure number) and every variable a ``long_name``: a ValueError names the one without.
+
+    Write it with :func:`write_cf` (which also sets the encoding: no ``_FillValue`` on
+    coordinates, zlib, chunks). The coordinate of a swept parameter needs no more than
+    ``units`` and ``long_name``; give a dimensionless one ``units = "1"``.
+    """
+    out = ds.copy()
+    if "time" in out.variables:
+        if np.issubdtype(out["time"].dtype, np.datetime64) or np.issubdtype(out["time"].dtype, np.timedelta64):
+            raise ValueError("cf_dataset: 'time' must be seconds since the start of the run as floats "
+                             "(open run files with transient.io.netcdf.open_dataset)")
+        out["time"].attrs = {k: v for k, v in out["time"].attrs.items() if k not in ("units", "calendar")}
+        out["time"].attrs.update(time_attrs())
+        out["time"].encoding.pop("units", None)
+        out["time"].encoding.pop("calendar", None)
+    for name, long_name in INDEX_COORDS.items():
+        if name in out.dims:
+            vals, a = _index_coord(out.sizes[name], long_name)
+            out = out.assign_coords({name: (name, vals, a)})
+    for k, v in out.variables.items():
+        if k == "time":
+            continue
+        cat = VARIABLES.get(k)
+        if cat is not None:
+            v.attrs.setdefault("units", cat.units)
+            v.attrs.setdefault("long_name", cat.long_name)
+            if cat.standard_name:
+                v.attrs.setdefault("standard_name", cat.standard_name)
+        if "long_name" not in v.attrs:
+            raise ValueError(f"cf_dataset: variable '{k}' has no long_name")
+        if v.dtype.kind in "biuf" and "units" not in v.attrs:
+            raise ValueError(f"cf_dataset: variable '{k}' has no units (UDUNITS, '1' for a pure number)")
+    order = {d: _axis_rank(out, d) for d in out.dims}
+    for k in list(out.data_vars):
+        dims = out[k].dims
+        want = tuple(sorted(dims, key=lambda d: order[d]))  # stable: other dims keep their order
+        if want != dims:
+            out[k] = out[k].transpose(*want)
+    out.attrs = global_attrs({**ds.attrs, **(attrs or {})}, title=title)
+    return out
+
+
+_PRESSURE_UNITS = {"Pa", "hPa", "kPa", "MPa", "GPa", "bar", "mbar", "dbar", "atm", "N m-2"}
+
+
+def _axis_rank(ds, dim: str) -> int:
+    """Place of a dimension in CF's recommended order (§2.4: other dimensions left of T, Z):
+    0 other, 1 time, 2 vertical. CF tools take a coordinate as vertical when it has
+    ``axis = "Z"``, a ``positive`` attribute or pressure units, so a swept load N in Pa is
+    one: it goes last."""
+    if dim == "time":
+        return 1
+    c = ds.variables.get(dim)
+    if c is None:
+        return 0
+    a = c.attrs
+    if a.get("axis") == "Z" or "positive" in a or a.get("units") in _PRESSURE_UNITS:
+        return 2
+    return 0
+
+
+def cf_encoding(ds, *, unlimited: bool = False) -> dict:
+    """netCDF4 encoding for :func:`cf_dataset` output: float64 data zlib-compressed (level 4,
+    shuffle) in chunks of whole profiles and up to a few thousand records (about 64 kB), int32
+    index coordinates, no ``_FillValue`` anywhere (records with a non-finite value are never
+    written, so nothing is missing). ``unlimited``: ``time`` is the unlimited dimension (the
+    run files), which allows chunks longer than the records written so far."""
+    enc = {}
+    for k, v in ds.variables.items():
+        if k in INDEX_COORDS:
+            enc[k] = {"dtype": "i4", "_FillValue": None}
+            continue
+        if v.dtype.kind not in "biuf":
+            continue
+        e = {"dtype": "f8" if v.dtype.kind == "f" else "i4", "_FillValue": None}  # int64 is not CF-1.8
+        if v.ndim:
+            e.update(ZLIB)
+            other = tuple(ds.sizes[d] for d in v.dims[1:])
+            per = int(np.prod(other)) if other else 1
+            n0 = max(1, min(4096, 8192 // max(1, per)))  # about 64 kB of float64 per chunk
+            if not (unlimited and v.dims[0] == "time"):
+                n0 = min(n0, ds.sizes[v.dims[0]])
+            e["chunksizes"] = (n0,) + other
+        enc[k] = e
+    if "time" in enc:
+        enc["time"].pop("zlib", None), enc["time"].pop("complevel", None), enc["time"].pop("shuffle", None)
+        enc["time"]["dtype"] = "f8"
+    return enc
+
+
+def write_cf(ds, path: str | Path, attrs: dict | None = None, *, title: str = TITLE) -> Path:
+    """Write ``ds`` as a CF netCDF file (:func:`cf_dataset` then :func:`cf_encoding`), for files
+    other than run records: a sweep summary, a protocol's table of levels. Returns the path."""
+    path = Path(path)
+    out = cf_dataset(ds, attrs, title=title)
+    out.to_netcdf(path, engine="netcdf4", encoding=cf_encoding(out))
+    return path
 
 
 class RecordFile:
@@ -104,49 +236,22 @@ class RecordFile:
         import xarray as xr
 
         t = np.asarray(rec["time"], float)
-        data_vars, coords = {}, {"time": ("time", t, _time_attrs())}
-        sizes = {}
+        data_vars, coords = {}, {"time": ("time", t)}
         for k in self.names:
             v = VARIABLES[k]
-            arr = np.asarray(rec[k], float)
-            dims = ("time",) + v.dims
-            for dname, n in zip(v.dims, arr.shape[1:]):
-                sizes[dname] = n
             attrs = {"units": v.units, "long_name": v.long_name}
+            if v.standard_name:
+                attrs["standard_name"] = v.standard_name
             if v.comment:
                 attrs["comment"] = v.comment
-            if v.group == "coordinate":
-                coords[k] = (dims, arr, attrs)
-            else:
-                data_vars[k] = (dims, arr, attrs)
-        if "cell" in sizes:
-            coords["cell"] = ("cell",) + _index_coord(sizes["cell"], "cell index from the upper plate down")
-        if "face" in sizes:
-            coords["face"] = ("face",) + _index_coord(sizes["face"], "face index, 0 = upper wall, K = lower wall")
-        if "bin" in sizes:
-            coords["bin"] = ("bin",) + _index_coord(sizes["bin"], "locked-layer bin index from the upper plate down")
+            entry = (("time",) + v.dims, np.asarray(rec[k], float), attrs)
+            (coords if v.group == "coordinate" else data_vars)[k] = entry
         for k, (dims, arr, attrs) in self.coords.items():
             coords[k] = (dims, arr, attrs)
-        ds = xr.Dataset(data_vars, coords=coords)
-        ds.attrs = global_attrs(self.attrs)
-        return ds
+        return cf_dataset(xr.Dataset(data_vars, coords=coords), self.attrs)
 
     def _encoding(self, ds) -> dict:
-        enc = {"time": {"dtype": "f8", "_FillValue": None, "chunksizes": (1024,)}}
-        for k, v in ds.variables.items():
-            if k == "time":
-                continue
-            if k in ("cell", "face", "bin"):
-                enc[k] = {"dtype": "i4", "_FillValue": None}
-                continue
-            e = {"dtype": "f8", "_FillValue": None, **ZLIB}
-            if v.dims and v.dims[0] == "time":
-                other = tuple(ds.sizes[d] for d in v.dims[1:])
-                # about 64 kB per chunk: whole profiles, a few hundred records
-                nt = max(1, min(4096, 8192 // max(1, int(np.prod(other)) if other else 1)))
-                e["chunksizes"] = (nt,) + other
-            enc[k] = e
-        return enc
+        return cf_encoding(ds, unlimited=True)
 
     @staticmethod
     def _finite_rows(rec: dict, names) -> np.ndarray:
