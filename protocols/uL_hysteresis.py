@@ -15,16 +15,14 @@ import argparse
 import time
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
 
-from transient.solve import partial
-from transient.physics.params import material
 from transient.experiments.staircase import run_staircase
+from transient.io.figures import PALETTE, figure, legend_outside
+from transient.io.netcdf import write_cf
+from transient.physics.params import material
+from transient.solve import partial
 
 # parameters -------------------------------------------------------------------------
 LOADS = [160.0, 1000.0]                                   # Pa
@@ -69,33 +67,38 @@ def run_load(mat, N, up, down, out_dir: Path):
         attrs={"N": N, "material": "glass", "points": POINTS, "ramp_s": RAMP, "wall_time_s": wall},
     )
     path = out_dir / f"uL_hysteresis_N{N:g}.nc"
-    ds.to_netcdf(path, engine="netcdf4")
-    # figure
+    write_cf(ds, path, title="transient: u_L staircase of a locked glass layer")
+    # figure: transient filled, steady solver open and larger, so agreement shows as a dot in a ring
     d, MT = mat.d, mat.M_T
-    fig, ax = plt.subplots(4, 1, figsize=(7, 11), sharex=True, constrained_layout=True)
     n_up = len(up)
     rows = ((ds.M_s / MT, ds.M_s_qs / MT, r"$M_s/M_T$"), (ds.S / N, ds.S_qs / N, r"$S/N$"),
             (ds.Delta / d, ds.Delta_qs / d, r"$\Delta/d$"), (ds.H / d, ds.H_qs / d, r"$H/d$"))
-    for a, (tr, qs_, lab) in zip(ax, rows):
-        a.plot(levels[:n_up], tr[:n_up], "o-", c="C0", label="transient, raising $u_L$")
-        a.plot(levels[n_up:], tr[n_up:], "v-", c="C1", label="transient, lowering $u_L$")
-        a.plot(levels[:n_up], qs_[:n_up], "k:", marker="+", label="steady solver, quasi-static up")
-        a.plot(levels[n_up:], qs_[n_up:], "k--", marker="x", label="steady solver, quasi-static down")
-        a.set_ylabel(lab)
-        a.set_xscale("log")
-        a.grid(alpha=0.3)
-    ax[0].axhline(PAPER[N]["M_s_max"], c="C3", ls="-.", label=f"paper: largest $M_s/M_T$ ≈ {PAPER[N]['M_s_max']}")
-    ax[2].axhline(PAPER[N]["Delta_max"], c="C3", ls="-.", label=f"paper: limiting Δ ≈ {PAPER[N]['Delta_max']} d")
-    if N == 160.0:
-        for a, v in zip(ax, (0.12, None, 0.75, 5.42)):
-            if v is not None:
-                a.plot([0.25], [v], "s", mfc="none", mec="C3", ms=10, label="paper at 0.25 m/s")
-    ax[0].legend(fontsize=7)
-    ax[2].legend(fontsize=7)
-    ax[-1].set_xlabel(r"$u_L$ (m/s)")
-    ax[0].set_title(f"glass, N = {N:g} Pa: transient staircase vs quasi-static (fig. 9{'a' if N == 160 else 'b'})")
-    fig.savefig(path.with_suffix(".png"), dpi=110)
-    plt.close(fig)
+    up_c, down_c, paper_c = PALETTE[0], PALETTE[1], PALETTE[2]
+    with figure(path.with_suffix(".png"), 2, 2, figsize=(9, 7.6), sharex=True) as (fig, ax):
+        for a, (tr, qs_, lab) in zip(ax.flat, rows):
+            a.plot(levels[:n_up], qs_[:n_up], ls="--", lw=1.2, c=up_c, marker="o", ms=11, mfc="none", mew=1.5,
+                   label="steady solver (§3.3), raising $u_L$")
+            a.plot(levels[n_up:], qs_[n_up:], ls="--", lw=1.2, c=down_c, marker="s", ms=11, mfc="none", mew=1.5,
+                   label="steady solver (§3.3), lowering $u_L$")
+            a.plot(levels[:n_up], tr[:n_up], ls="-", lw=1.6, c=up_c, marker="o", ms=5, label="transient, raising $u_L$")
+            a.plot(levels[n_up:], tr[n_up:], ls="-", lw=1.6, c=down_c, marker="s", ms=5,
+                   label="transient, lowering $u_L$")
+            a.set_ylabel(lab)
+            a.set_xscale("log")
+        ax[0, 0].axhline(PAPER[N]["M_s_max"], c=paper_c, ls="-.", lw=1.4,
+                         label=f"paper: largest $M_s/M_T$ ≈ {PAPER[N]['M_s_max']}, limiting Δ ≈ {PAPER[N]['Delta_max']} d")
+        ax[1, 0].axhline(PAPER[N]["Delta_max"], c=paper_c, ls="-.", lw=1.4)
+        if N == 160.0:
+            for a, v in zip(ax.flat, (0.12, None, 0.75, 5.42)):
+                if v is not None:
+                    a.plot([0.25], [v], marker="+", ls="none", c=paper_c, ms=20, mew=2.2, zorder=5,
+                           label="paper at $u_L$ = 0.25 m/s")
+        for a in ax[-1]:
+            a.set_xlabel(r"$u_L$ (m/s)")
+        handles, labels = ax[0, 0].get_legend_handles_labels()
+        legend_outside(fig, handles, labels, side="bottom", ncol=2)
+        fig.suptitle(f"glass, ν₁ = {mat.nu1:g}, N = {N:g} Pa, {POINTS} cells (paper fig. 9{'a' if N == 160 else 'b'}):\n"
+                     f"$u_L$ staircase in time (filled) on the quasi-static steady solver (open)")
     dev = np.abs(ds.M_s - ds.M_s_qs) / np.maximum(ds.M_s_qs, 1e-9)
     print(f"N = {N:g} Pa: {wall:.0f} s; largest |M_s - M_s,qs|/M_s,qs over yielded levels = "
           f"{float(dev.where(ds.M_s_qs > 0).max()):.3%}; wrote {path}")

@@ -227,7 +227,7 @@ def draw_summary(ds, steady_values: dict | None = None):
             lab = f"t = {t[i]:.3g} s" + (" (last)" if i == idx[-1] else "")
             lw = 2.8 if i == idx[-1] else 1.8
             if i not in hot:
-                lab += f"\n(T ≤ {np.nanmax(T[i]):.0e} m$^2$/s$^2$:\nleft of the T axis)"
+                lab += f" (T ≤ {np.nanmax(T[i]):.0e} m$^2$/s$^2$: off the T axis)"
             for j, (k, xlab) in enumerate(profiles):
                 a = ax[1, j]
                 if k == "T":
@@ -269,12 +269,12 @@ def draw_summary(ds, steady_values: dict | None = None):
         if y_lo > 0:
             from matplotlib.patches import Patch
 
-            handles.append(Patch(color="0.85", label=f"locked layer\nat t = {t[idx[-1]]:.3g} s"))
+            handles.append(Patch(color="0.85", label=f"locked layer at t = {t[idx[-1]]:.3g} s"))
         if steady_values:
             from matplotlib.lines import Line2D
 
             handles.append(Line2D([], [], ls="--", c=PALETTE[1], label="steady solver"))
-        legend_outside(fig, handles=handles, side="bottom", ncol=min(len(handles), 8))
+        legend_outside(fig, handles=handles, side="bottom", ncol=min(len(handles), 4))
         fig.suptitle(summary_title(ds))
     return fig
 
@@ -318,11 +318,11 @@ def draw_compare_runs(runs, *, title: str = "", panels=None):
         for r, (label, ds) in enumerate(runs):
             t = np.asarray(ds.time.values, float)
             every = max(1, t.size // 12)
-            for a, (_, f) in zip(ax, panels):
+            for j, (a, (_, f)) in enumerate(zip(ax, panels)):
                 a.plot(t, np.asarray(f(ds), float), ls=LINESTYLES[r % len(LINESTYLES)], c=PALETTE[r % len(PALETTE)],
                        lw=1.5 + 1.5 * (n - 1 - r) / max(n - 1, 1), marker=MARKERS[r % len(MARKERS)],
                        markevery=(r * every // max(n, 1), every), ms=6, mfc="none" if r % 2 else None,
-                       label=label, zorder=2 + r)
+                       label=label if j == 0 else None, zorder=2 + r)
         for a, (lab, _) in zip(ax, panels):
             a.set_ylabel(lab)
         ax[-1].set_xlabel(r"$t$ (s)")

@@ -103,7 +103,8 @@ def cf_dataset(ds, attrs: dict | None = None, *, title: str = TITLE):
 
     - global attributes from :func:`global_attrs` (``ds.attrs`` and ``attrs`` kept, ``attrs``
       winning);
-    - ``time``, if present, must be in seconds since the start of the run (floats); it gets
+    - ``time``, if present, must be in seconds since the start of the run (floats, strictly
+      increasing); it gets
       :func:`time_attrs` (CF units against the 1970 epoch, ``standard_name = "time"``);
     - ``cell``, ``face`` and ``bin`` (indices) become int32 vertical index coordinates;
     - a variable named as in :data:`~transient.models.variables.VARIABLES` gets that
@@ -123,6 +124,8 @@ def cf_dataset(ds, attrs: dict | None = None, *, title: str = TITLE):
         if np.issubdtype(out["time"].dtype, np.datetime64) or np.issubdtype(out["time"].dtype, np.timedelta64):
             raise ValueError("cf_dataset: 'time' must be seconds since the start of the run as floats "
                              "(open run files with transient.io.netcdf.open_dataset)")
+        if out["time"].size > 1 and not np.all(np.diff(np.asarray(out["time"].values, float)) > 0):
+            raise ValueError("cf_dataset: 'time' must increase strictly (CF §1.2: a coordinate is monotonic)")
         out["time"].attrs = {k: v for k, v in out["time"].attrs.items() if k not in ("units", "calendar")}
         out["time"].attrs.update(time_attrs())
         out["time"].encoding.pop("units", None)
