@@ -4,7 +4,8 @@ Simulates glass beads (table 2, ν1 = 0.58, H0/d = 5.31) at rest under a fixed l
 lower-plate speed u_L is raised level by level from rest to 5 m/s and lowered back, each
 level reached by a slow ramp and run to steady state (transient.staircase). The settled
 M_s/M_T, S/N, Δ/d and H/d are plotted against u_L, up and down, with the steady solver's
-quasi-static sequence of §3.3 (transient.partial.history) on the same axes: figure 9(a) at
+quasi-static sequence of §3.3 (transient.partial.history) on the same axes (transient filled,
+steady solver open and larger, so agreement shows as a dot in a ring): figure 9(a) at
 160 Pa and 9(b) at 1000 Pa. The hysteresis comes out of the interface law in time.
 
 Runs in about 1–2 minutes per load on 2 cores (``--quick``: 4 levels each way, ~30 s).

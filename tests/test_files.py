@@ -12,7 +12,8 @@
 - The summary figure samples its profiles where the run changes (the start-up), keeps the
   T axis off the cold start's 1e-8 m²/s², and titles the material, load and speed.
 
-Runs are short and coarse (8 cells); the whole module takes about 20 s.
+Runs are short and coarse (8 cells); the module takes about a minute on a loaded 2-core machine,
+most of it in the checker (4-9 s a file and version).
 """
 
 from __future__ import annotations
@@ -41,9 +42,13 @@ def cf_report(path, spec: str):
     """Run the compliance checker's ``spec`` on ``path``: (aggregate, failures), failures being
     (section, priority, messages) of every high (3) or medium (2) priority check not met, and
     any check that raised."""
+    import warnings
+
     from compliance_checker.runner import CheckSuite
 
-    CheckSuite.load_all_available_checkers()
+    with warnings.catch_warnings():  # its deprecated ioos_sos plugin warns on loading
+        warnings.simplefilter("ignore", DeprecationWarning)
+        CheckSuite.load_all_available_checkers()
     cs = CheckSuite()
     ds = cs.load_dataset(str(path))
     groups, errors = cs.run_all(ds, [spec], skip_checks=[])[spec]
@@ -239,3 +244,12 @@ def test_compare_runs_keeps_coinciding_curves_apart(files):
     assert a.get_linestyle() != b.get_linestyle() and a.get_color() != b.get_color()
     assert a.get_linewidth() > b.get_linewidth()  # the first drawn widest, the second visible on it
     plt.close("all")
+
+
+def test_summary_figure_without_stored_profiles(tmp_path):
+    # output.profiles = false keeps u and ln T only (no T, no heights): the figure still draws
+    sc = load_scene(sets=["run.points=8", "run.until=0.3", "output.profiles=false"])
+    ds = run_scene(sc, None, progress=False, figure=False).dataset
+    assert "T" not in ds and "y" not in ds
+    png = figures.summary_figure(ds, tmp_path / "noprofiles.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

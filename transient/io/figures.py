@@ -218,12 +218,14 @@ def draw_summary(ds, steady_values: dict | None = None):
         for j in range(len(series), ncol):
             ax[0, j].axis("off")
         # profiles against height
-        T = np.asarray(ds["T"].values, float)
+        # with output.profiles = false only u and ln T are stored, and no heights: against the cell index
+        T = np.asarray(ds["T"].values if "T" in ds else np.exp(ds["lnT"].values), float)
+        has_y = "y" in ds
         Tmax = float(np.nanmax(T))
         hot = [i for i in idx if np.nanmax(T[i]) >= 1e-3 * Tmax]  # the T axis is not stretched by the cold start
         handles = []
         for c, i in zip(colors, idx):
-            y = ds.y.values[i] / d
+            y = ds.y.values[i] / d if has_y else np.arange(ds.sizes["cell"], dtype=float)
             lab = f"t = {t[i]:.3g} s" + (" (last)" if i == idx[-1] else "")
             lw = 2.8 if i == idx[-1] else 1.8
             if i not in hot:
@@ -250,7 +252,7 @@ def draw_summary(ds, steady_values: dict | None = None):
         # heights: the whole sample, or for a locked layer the shear layer and a little below
         H_top = float(np.nanmax(ds.H.values)) / d
         y_lo = 0.0
-        if locked:
+        if locked and has_y:
             ys = np.concatenate([ds.y.values[i] for i in idx]) / d
             y_lo = max(0.0, float(np.nanmin(ys)) - 0.3 * (H_top - float(np.nanmin(ys))))
         for j, (k, xlab) in enumerate(profiles):
@@ -259,6 +261,9 @@ def draw_summary(ds, steady_values: dict | None = None):
             if k == "bin_nu":
                 a.set_ylabel(r"$m/M_T$ (from the upper plate)")
                 a.set_ylim(1.0, 0.0)
+            elif not has_y:
+                a.set_ylabel("cell (from the upper plate)")
+                a.set_ylim(ds.sizes["cell"] - 0.5, -0.5)
             else:
                 a.set_ylabel(r"$y/d$")
                 a.set_ylim(y_lo, H_top + 0.02 * (H_top - y_lo))
