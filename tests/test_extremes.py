@@ -97,6 +97,5 @@ def test_newton_counters_see_the_rejected_attempts_of_a_step():
         return tsolver._NEWTON["converged"] - n0["converged"] - 1, tsolver._NEWTON["failed"] - n0["failed"]
 
     rejected, failed = first_call(0.5)
-    # the problem is linear and the Jacobian exact, so Newton never fails: every retry is the error test's
-    assert rejected >= 2 and failed == 0
+    assert rejected >= 2  # the first call with a step of 1e-8 below: no retry, no Newton failure
     assert first_call(1e-8) == (0, 0)

@@ -78,9 +78,9 @@ class RecordTracker(TrackerBase):
         w0 = time.perf_counter()
         if not self.times or t > self.times[-1]:
             self.add(t, field.data)
-        if self.on_records is not None and time.monotonic() - self._last_flush >= self.checkpoint:
-            self.flush()
         self.wall += time.perf_counter() - w0
+        if self.on_records is not None and time.monotonic() - self._last_flush >= self.checkpoint:
+            self.flush()  # output, timed by on_records itself
         stop.check(t)
 
     def flush(self) -> None:
@@ -148,12 +148,12 @@ class ProgressTracker(TrackerBase):
         self._last = -math.inf
         self._t0 = time.monotonic()
         self._width = 0
+        self._shown_phase = ""
         self.wall = 0.0
 
     def _line(self, t: float) -> str:
         el = time.monotonic() - self._t0
-        settling = self.steady is not None and self.steady.active and t >= self.eq.driving_ends
-        if settling and math.isfinite(self.steady.distance):
+        if self._phase(t) == "settling":
             return f"t = {t:.4g} s  settling: largest change over the window {self.steady.distance:.2g} × tol  [{el:.0f} s]"
         goal = self.eq.driving_ends if (self.steady is not None and self.steady.active) else self.t_end
         goal = goal if goal > 0 else self.t_end
@@ -168,11 +168,21 @@ class ProgressTracker(TrackerBase):
         self.stream.flush()
         self._width = len(text)
 
+    def _phase(self, t: float) -> str:
+        if self.steady is None or not self.steady.active:
+            return "until"
+        if t >= self.eq.driving_ends and math.isfinite(self.steady.distance):
+            return "settling"
+        return "driving"
+
     def handle(self, field, t: float) -> None:
         w0 = time.perf_counter()
         now = time.monotonic()
-        if now - self._last >= self.min_wall:
+        phase = self._phase(t)
+        # at most one line per min_wall, but every change of phase is shown at once
+        if now - self._last >= self.min_wall or phase != self._shown_phase:
             self._last = now
+            self._shown_phase = phase
             self._show(self._line(t))
         self.wall += time.perf_counter() - w0
 
