@@ -360,7 +360,8 @@ class InterruptedBDF(BDF):
 
 def _records_up_to_injection(ds, ref):
     t = ds.time.values
-    np.testing.assert_allclose(t, np.arange(0.0, T_INJECT + 1e-9, 0.05), atol=1e-12)
+    dt = float(ds.attrs["output_interval"])
+    np.testing.assert_allclose(t, np.arange(0.0, T_INJECT + 1e-9, dt), atol=1e-12)
     # the records are those of the undisturbed run (same steps up to the injection)
     r = ref.sel(time=t, method="nearest")
     for v in ("S", "H", "u", "lnT"):

@@ -155,7 +155,7 @@ class GranularShearPDE(ShearModel):
 
     def final_warnings(self, rec: dict, settled: bool) -> list[str]:
         out = []
-        locked = float(np.mean(rec["state_locked"]))
+        locked = 1.0 - float(rec["M_s"]) / self.M  # the series is kept whatever the output switches
         if settled and locked > 0:
             out.append(f"{100 * locked:.0f} % of the cells are locked in the settled state (shear rate below "
                        f"{self.lock_rate:g} 1/s): complete shearing has no steady solution here (below the "
