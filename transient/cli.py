@@ -1,10 +1,12 @@
-"""Command line: ``python -m transient {run,steady,terminus} …`` (SI units; ``--help`` on each).
+"""Command line: ``python -m transient {run,steady,terminus,sweep} …`` (SI units; ``--help`` on each).
 
 Exit status: 0 success (settled or finished), 1 a run whose integration failed (its file
 is written, marked failed), 2 bad input (one line naming the parameter and its allowed
 range; nothing is written), 3 no steady solution, 124 a run stopped at its wall-time
 limit, 129/130/143 a run stopped by SIGHUP/SIGINT/SIGTERM (its file is written with
-everything computed up to the stop).
+everything computed up to the stop). ``sweep``: 0 every member done, 1 some member failed
+(recorded in the summary), 2 bad input, 129/130/143 stopped by a signal (the summary of
+what is done is written; the same command resumes).
 """
 
 from __future__ import annotations
@@ -151,6 +153,20 @@ def _cmd_run(args) -> int:
     return res.exit_code
 
 
+def _cmd_sweep(args) -> int:
+    from .experiments.sweep import load_sweep, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise _err(f"parameter 'workers' = {args.workers} must be >= 1")
+    if not args.output.endswith(".nc"):
+        raise _err(f"output path '{args.output}' must end in .nc (the summary; member files go to OUT.d/)")
+    sw = load_sweep(args.sweep)
+    res = run_sweep(sw, args.output, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+    print(f"sweep {res.status}: {res.done} of {len(sw.members)} members done ({res.skipped} from earlier runs), "
+          f"{res.failed} failed, {res.wall_time_s:.1f} s wall; wrote {res.path}")
+    return res.exit_code
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     p.add_argument("--version", action="version", version=f"transient {__version__}")
@@ -186,6 +202,15 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--restart", metavar="OUT.nc", help="continue the run stored in this file (or its .part checkpoint)")
     q.add_argument("--no-progress", action="store_true", help="no progress line")
     q.set_defaults(func=_cmd_run)
+
+    q = sub.add_parser("sweep", help="run a parameter sweep of a scene on dask (a local cluster or --scheduler)")
+    q.add_argument("sweep", help="sweep TOML file: a base scene and a [sweep] table of lists (docs/sweeps.md)")
+    q.add_argument("-o", "--output", required=True, help="summary netCDF file (.nc); member files go to OUT.d/")
+    q.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    q.add_argument("--scheduler", metavar="ADDRESS", help="submit to the dask cluster at tcp://host:port "
+                   "(default: $DASK_SCHEDULER_ADDRESS, else a local cluster)")
+    q.add_argument("--no-progress", action="store_true", help="no progress bar")
+    q.set_defaults(func=_cmd_sweep)
     return p
 
 
