@@ -418,6 +418,23 @@ def request_stop(reason: str = "SIGINT") -> None:
     stop.request(reason)
 
 
+def _executing(dask_worker) -> int:
+    return len(dask_worker.state.executing)
+
+
+def _stop_members(client, pending, reason: str, grace: float = 30.0) -> None:
+    """Cancel the queued members, ask the running ones to stop at their next step (they
+    keep their files, marked interrupted) and wait up to ``grace`` s for the workers to idle."""
+    try:
+        client.cancel(list(pending))
+        client.run(request_stop, reason)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < grace and sum(client.run(_executing).values()):
+            time.sleep(0.1)
+    except Exception:  # noqa: BLE001 - a cluster already gone has nothing left to stop
+        pass
+
+
 def completed_record(path: Path, text: str, series=None, t_end: float = 0.0) -> dict | None:
     """The record of a member whose run file ``path`` is complete and holds the scene
     ``text``; None if it must be run (missing, partial, another scene, stopped by a signal)."""
@@ -441,35 +458,53 @@ def completed_record(path: Path, text: str, series=None, t_end: float = 0.0) -> 
 
 # ----------------------------------------------------------------------------------
 # the summary dataset
-def _axis_coords(a: Axis) -> dict:
-    coords = {}
+def _is_pressure(units: str) -> bool:
+    return units in ("Pa", "kPa", "MPa", "N m-2")
+
+
+def _axis_coords(a: Axis) -> tuple[dict, dict]:
+    """Coordinates of one sweep dimension, and the values kept as data variables: CF takes
+    any coordinate in pressure units for a vertical axis (and then faults the order of the
+    dimensions), so swept loads are stored as ``X_value`` data variables over an int32 index
+    coordinate; :func:`transient.io.summary.open_summary` makes them coordinates again."""
+    coords, values = {}, {}
     if not a.zipped:
         (k,) = a.keys
         vals = a.values[k]
         num = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
-        if num and len(vals) > 0:
+        if num:
             arr = np.asarray(vals, float)
             diff = np.diff(arr)
-            if arr.size == 1 or np.all(diff > 0) or np.all(diff < 0):
+            monotonic = arr.size == 1 or np.all(diff > 0) or np.all(diff < 0)
+            if monotonic and not _is_pressure(key_units(k)):
                 coords[a.name] = (a.name, arr, {"long_name": f"swept scene entry {k}", "units": key_units(k),
                                                 "scene_key": k})
-                return coords
-    coords[a.name] = (a.name, np.arange(a.size, dtype=np.int32),
-                      {"long_name": f"index along the sweep dimension {a.name}", "units": "1"})
+                return coords, values
+    index_attrs = {"long_name": f"index along the sweep dimension {a.name}", "units": "1"}
+    coords[a.name] = (a.name, np.arange(a.size, dtype=np.int32), index_attrs)
     for k in a.keys:
         vals = a.values[k]
         cname = f"{_dim_name(k)}_value"
+        what = "label" if k.startswith("label.") else "scene entry"
         if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
-            attrs = {"long_name": f"swept {'label' if k.startswith('label.') else 'scene entry'} {k}",
-                     "units": "1" if k.startswith("label.") else key_units(k)}
-            coords[cname] = (a.name, np.asarray(vals, float), attrs)
+            units = "1" if k.startswith("label.") else key_units(k)
+            attrs = {"long_name": f"swept {what} {k}", "units": units, "scene_key": k, "sweep_values_of": a.name}
+            arr = np.asarray(vals, float)
+            diff = np.diff(arr)
+            if not a.zipped and (arr.size == 1 or np.all(diff > 0) or np.all(diff < 0)):
+                index_attrs["sweep_values"] = cname  # open_summary indexes the dimension by them
+            if _is_pressure(units):
+                attrs["comment"] = ("a data variable, not a CF coordinate: CF identifies a coordinate in pressure "
+                                    "units as a vertical axis")
+                values[cname] = (a.name, arr, attrs)
+            else:
+                coords[cname] = (a.name, arr, attrs)
         else:
             text = np.array([v if isinstance(v, str) else _toml(v) for v in vals], dtype=object)
-            what = "label" if k.startswith("label.") else "scene entry"
             tab = " (TOML text)" if any(isinstance(v, (list, bool)) for v in vals) else ""
-            coords[cname] = (a.name, text, {"long_name": f"swept {what} {k}{tab}"})
-        coords[cname][2]["scene_key"] = k
-    return coords
+            coords[cname] = (a.name, text, {"long_name": f"swept {what} {k}{tab}", "scene_key": k,
+                                            "sweep_values_of": a.name})
+    return coords, values
 
 
 def summary_dataset(sw: Sweep, records: list, *, state: str = "", members_dir: str = ""):
@@ -478,9 +513,11 @@ def summary_dataset(sw: Sweep, records: list, *, state: str = "", members_dir: s
     import xarray as xr
 
     dims, shape = sw.dims, sw.shape
-    coords = {}
+    coords, values = {}, {}
     for a in sw.axes:
-        coords.update(_axis_coords(a))
+        c, v = _axis_coords(a)
+        coords.update(c)
+        values.update(v)
     n = len(sw.members)
 
     def grid(values, dtype):
@@ -489,6 +526,7 @@ def summary_dataset(sw: Sweep, records: list, *, state: str = "", members_dir: s
     status = [r["status"] if r else "pending" for r in records]
     flag = [STATUS_FLAGS.index(s.split(":")[0]) if s.split(":")[0] in STATUS_FLAGS else 4 for s in status]
     data = {
+        **values,
         "status": (dims, grid(status, object), {"long_name": "how the member's run ended (failed: the message)"}),
         "status_flag": (dims, grid(flag, np.int32), {"long_name": "how the member's run ended", "units": "1",
                                                       "flag_values": np.arange(len(STATUS_FLAGS), dtype=np.int32),
@@ -667,15 +705,16 @@ def run_sweep(sw: Sweep, out, *, workers: int | None = None, scheduler: str | No
                             write()
                             last_write = time.perf_counter()
                 if reason is not None:
-                    client.cancel(list(pending))
-                    try:  # the running members stop at their next step and keep their files
-                        client.run(request_stop, reason, wait=False)
-                    except Exception:  # noqa: BLE001 - a cluster already gone
-                        pass
+                    _stop_members(client, pending, reason)
+                    pending, futures = set(), {}
             else:
                 reason = stop.requested()
         finally:
             reason = reason or stop.requested()
+            if reason is not None and sw.kind == "transient":  # finished, not yet gathered
+                for m in sw.members:
+                    if records[m.flat] is None:
+                        records[m.flat] = completed_record(ddir / m.file, m.text, sw.series, s_end)
             done = sum(1 for r in records if r)
             failed = sum(1 for r in records if r and r["status"].startswith("failed"))
             state = "" if reason is None else f"incomplete: stopped by {reason}, {done} of {len(records)} members done"
@@ -684,6 +723,9 @@ def run_sweep(sw: Sweep, out, *, workers: int | None = None, scheduler: str | No
             bar.close(f"sweep {what}: {done} of {len(records)} "
                       f"members done ({skipped} from earlier runs), {failed} failed; wrote {out}" if progress else None)
             if own and client is not None:
+                import gc
+
+                gc.collect()  # futures of cancelled members release their keys before the client closes
                 cluster = client.cluster
                 client.close()
                 if cluster is not None:

@@ -55,8 +55,20 @@ def write_summary(ds, path: str | Path, *, title: str) -> Path:
 
 
 def open_summary(path: str | Path):
-    """Open a summary file fully into memory, time in seconds (floats); the file is closed."""
+    """Open a summary file fully into memory, time in seconds (floats); the file is closed.
+
+    Variables marked ``sweep_values_of = DIM`` (the values along an index dimension, kept
+    as data variables where CF would misread them) become coordinates, and a dimension whose
+    index names its values (``sweep_values = NAME``, numbers in monotonic order) is indexed
+    by them, so that ``ds.S.sel(cell_N=1000.0)`` works whatever the file had to do for CF."""
     import xarray as xr
 
     with xr.open_dataset(path, engine="netcdf4", decode_times=False) as ds:
-        return ds.load()
+        ds = ds.load()
+    ds = ds.set_coords([k for k, v in ds.data_vars.items() if "sweep_values_of" in v.attrs])
+    for dim in list(ds.dims):
+        name = ds[dim].attrs.get("sweep_values") if dim in ds.coords else None
+        if name in ds.coords:
+            attrs = {k: v for k, v in ds[name].attrs.items() if k not in ("sweep_values_of", "comment")}
+            ds = ds.drop_vars(name).assign_coords({dim: (dim, ds[name].values, attrs)})
+    return ds
