@@ -8,8 +8,11 @@ sample is started from rest, the plate brought to speed in 0.2 s, and the run co
 steady state; N(t) is whatever keeps the height fixed (volume mode). The settled N and S are
 plotted on the steady solver's curves; a run that does not settle (glass-fr100 at ν̄ = 0.507,
 7 √(gd): the cold sample never lifts the upper plate, README "Known limitations") is marked ×.
-Writes outputs/constant_volume.nc, outputs/constant_volume.png (figure 3) and
-outputs/constant_volume_fig4.png. About 1 minute.
+The 16 start-ups of each figure run as one sweep on the sweep engine (docs/sweeps.md; its
+summaries are outputs/constant_volume_fig3.nc and _fig4.nc, the members' files in
+outputs/constant_volume_fig3.d/ and _fig4.d/; re-running resumes). Writes
+outputs/constant_volume.nc, outputs/constant_volume.png (figure 3) and
+outputs/constant_volume_fig4.png. About 1 minute (half of it the 32 start-ups on 2 workers).
 
 Part "partial" (figures 10 and 11). Overconsolidated samples (ν1 = 0.58, at rest) of the
 glass (figure 10; ν̄ = 0.522, 0.507, 0.491, 0.477) and polystyrene beads (figure 11; ν̄ =
@@ -58,8 +61,7 @@ import xarray as xr
 from transient.solve import steady
 from transient.experiments import volume_partial as vp
 from transient.physics.params import material
-from transient.experiments.run import run_scene
-from transient.io.scene import load_scene
+from transient.experiments.sweep import load_sweep, run_sweep
 
 # parameters: complete shearing (figure 3) ---------------------------------------------
 COMPLETE_FIGURES = {  # figure -> (presets: table 2 and Fr/100, ν̄ values, u_L/√(gd) above each terminus)
@@ -92,10 +94,38 @@ TITLES = {"fig10": "Fig. 10: partial shearing at constant ν̄, glass beads (d =
 # ---------------------------------------------------------------------------------------
 # part 1: complete shearing, transient in volume mode (figure 3)
 
-def run_complete(out: Path):
-    """Figures 3 (glass) and 4 (polystyrene): settled volume-mode transients on the steady curves."""
+def complete_sweep(presets, nus, speeds) -> str:
+    """The sweep of one figure: preset (table 2, Fr/100) x nu_mean x u_L/sqrt(gd) (zipped with its u_L history)."""
+    sqrt_gd = material(presets[0]).sqrt_gd  # the two presets of a figure share d and g
+    tables = [[[0.0, 0.0], [0.2, sp * sqrt_gd]] for sp in speeds]
+    return f"""set = ["run.points={POINTS}"]
+final = ["gap"]
+[scene.cell]
+mode = "volume"
+nu_mean = {nus[0]}
+N = 1000.0
+[scene.history]
+u_L = {tables[0]}
+[zip]
+speed = ["history.u_L", "label.speed"]
+[sweep]
+"material.preset" = {list(presets)}
+"cell.nu_mean" = {list(nus)}
+"history.u_L" = {tables}
+"label.speed" = {list(speeds)}
+""".replace("'", '"')
+
+
+def run_complete(out: Path, workers=None):
+    """Figures 3 (glass) and 4 (polystyrene): settled volume-mode transients on the steady curves.
+
+    The 16 start-ups of each figure run as one sweep (transient.experiments.sweep) and the
+    figure is drawn from its summary, outputs/constant_volume_<fig>.nc."""
     rows = []
     for fig_name, (presets, nus, speeds) in COMPLETE_FIGURES.items():
+        res = run_sweep(load_sweep(text=complete_sweep(presets, nus, speeds)), out / f"constant_volume_{fig_name}.nc",
+                        workers=workers, progress=False)
+        sm = res.dataset
         fig, ax = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
         for pi, preset in enumerate(presets):
             mat = material(preset)
@@ -112,24 +142,24 @@ def run_complete(out: Path):
                     SS.append(r.S)
                 ax[0].semilogy(grid / mat.sqrt_gd, NN, c=c, ls=ls, label=f"steady, {preset}, ν̄ = {nu}")
                 ax[1].semilogy(grid / mat.sqrt_gd, SS, c=c, ls=ls)
-                for sp in speeds:
-                    res = run_volume(preset, nu, sp * mat.sqrt_gd)
-                    ds = res.dataset
-                    gap = float(ds.gap[-1]) / mat.d
+                for si, sp in enumerate(speeds):
+                    m = sm.isel(material_preset=pi, cell_nu_mean=ci, speed=si)
+                    N_end, S_end, status = float(m.N), float(m.S), str(m.status.values)
+                    gap = float(m.gap) / mat.d
                     try:
                         N_ref = steady.solve_complete(mat, sp * mat.sqrt_gd, nu_mean=nu, points=POINTS).N
                     except steady.NoSolution:
                         N_ref = math.nan
-                    dN = abs(float(ds.N[-1]) / N_ref - 1.0)
-                    rows.append((fig_name, preset, nu, sp, float(ds.N[-1]), float(ds.S[-1]), res.status, gap, N_ref, dN))
-                    print(f"{fig_name} {preset:18s} nu = {nu}  u_L/sqrt(gd) = {sp:5.1f}: N = {float(ds.N[-1]):10.4g} Pa, "
-                          f"S = {float(ds.S[-1]):10.4g} Pa, |N/N_steady - 1| = {dN:.1e}  ({res.status}"
+                    dN = abs(N_end / N_ref - 1.0)
+                    rows.append((fig_name, preset, nu, sp, N_end, S_end, status, gap, N_ref, dN))
+                    print(f"{fig_name} {preset:18s} nu = {nu}  u_L/sqrt(gd) = {sp:5.1f}: N = {N_end:10.4g} Pa, "
+                          f"S = {S_end:10.4g} Pa, |N/N_steady - 1| = {dN:.1e}  ({status}"
                           + (f"; the sample does not fill the cell: gap {gap:.3f} d" if gap > 1e-6 else "") + ")",
                           flush=True)
                     mk = "o" if pi == 0 else "s"
-                    if res.status == "steady":
-                        ax[0].plot([sp], [float(ds.N[-1])], mk, mfc="none", mec=c)
-                        ax[1].plot([sp], [float(ds.S[-1])], mk, mfc="none", mec=c)
+                    if status == "steady":
+                        ax[0].plot([sp], [N_end], mk, mfc="none", mec=c)
+                        ax[1].plot([sp], [S_end], mk, mfc="none", mec=c)
                     else:  # not settled (a cold sample that never lifts the plate): marked at the axis
                         for a in ax:
                             a.plot([sp], [0.0], "x", c=c, clip_on=False, transform=a.get_xaxis_transform())
@@ -146,7 +176,8 @@ def run_complete(out: Path):
         name = "constant_volume.png" if fig_name == "fig3" else "constant_volume_fig4.png"
         fig.savefig(out / name, dpi=110)
         plt.close(fig)
-        print(f"wrote {out / name}")
+        print(f"wrote {out / name} ({len(res.dataset.S.values.ravel())} start-ups, {res.skipped} from an earlier "
+              f"run: {res.wall_time_s:.0f} s)")
     arr = list(zip(*rows))
     xr.Dataset({
         "N": ("run", list(arr[4]), {"units": "Pa", "long_name": "settled normal load"}),
@@ -158,22 +189,6 @@ def run_complete(out: Path):
                "nu_mean": ("run", list(arr[2]), {"units": "1", "long_name": "mean solids fraction"}),
                "speed": ("run", list(arr[3]), {"units": "1", "long_name": "u_L/sqrt(g d)"}),
                "status": ("run", list(arr[6]))}).to_netcdf(out / "constant_volume.nc", engine="netcdf4")
-
-
-def run_volume(preset: str, nu: float, uL: float):
-    """Volume-mode start-up from rest (u_L reached in 0.2 s, m/s) run to steady state (cap 60 s)."""
-    sc = load_scene(text=f"""[material]
-preset = "{preset}"
-[cell]
-mode = "volume"
-nu_mean = {nu}
-N = 1000.0
-[history]
-u_L = [[0.0, 0.0], [0.2, {uL}]]
-[run]
-points = {POINTS}
-""")
-    return run_scene(sc, None, progress=False, figure=False)
 
 
 # ---------------------------------------------------------------------------------------

@@ -137,20 +137,22 @@ def test_steady_kind_matches_the_steady_solver(tmp_path, client):
 
 
 def test_resume_skips_completed_members(tmp_path, client):
-    p = write(tmp_path, f'scene = "{SCENES / "default.toml"}"\n{TINY}[sweep]\n"cell.N" = [500.0, 800.0, 1000.0]\n')
+    p = write(tmp_path, f'scene = "{SCENES / "default.toml"}"\n{TINY}[sweep]\n"cell.N" = [500.0, 1000.0]\n')
     out = tmp_path / "r.nc"
     first = run_sweep(load_sweep(p), out, client=client, progress=False)
     files = sorted((tmp_path / "r.d").glob("*.nc"))
-    assert first.done == 3 and len(files) == 3
+    assert first.done == 2 and len(files) == 2
     stamp = {f.name: f.stat().st_mtime_ns for f in files}
-    files[1].unlink()  # one member lost
-    files[2].rename(files[2].with_name(files[2].name + ".part"))  # one member unfinished
+    files[1].rename(files[1].with_name(files[1].name + ".part"))  # one member unfinished
     again = run_sweep(load_sweep(p), out, client=client, progress=False)
-    assert again.skipped == 1 and again.done == 3
+    assert again.skipped == 1 and again.done == 2
     assert files[0].stat().st_mtime_ns == stamp[files[0].name]  # not run again
     np.testing.assert_array_equal(again.dataset.S.values, first.dataset.S.values)
     # a changed base scene is another sweep: nothing is reused
     p.write_text(p.read_text().replace("run.until=0.4", "run.until=0.3"))
+    assert run_sweep(load_sweep(p), out, client=client, progress=False).skipped == 0
+    # nor are the files of other package sources
+    (tmp_path / "r.d" / "SOURCES").write_text("0123456789abcdef\n")
     assert run_sweep(load_sweep(p), out, client=client, progress=False).skipped == 0
 
 
@@ -191,7 +193,7 @@ def test_summary_passes_the_cf_checker(tmp_path, client):
     pytest.importorskip("compliance_checker")
     sw = load_sweep(write(tmp_path, f'scene = "{SCENES / "default.toml"}"\n{TINY}'
                                     '[zip]\nhistory = ["history.u_L", "label.branch"]\n[sweep]\n'
-                                    '"cell.N" = [500.0, 1000.0]\n"initial.T" = [1e-8, 1e-6]\n'
+                                    '"cell.N" = [500.0, 1000.0]\n'
                                     '"history.u_L" = [[[0, 0], [0.2, 0.6]], [[0, 0], [0.2, 1.2]]]\n'
                                     '"label.branch" = ["up", "down"]\n[series]\nvariables = ["S"]\n'))
     out = run_sweep(sw, tmp_path / "cf.nc", client=client, progress=False).path

@@ -18,6 +18,8 @@ Sweep file schema (TOML; SI units, as in a scene)::
     # [zip]                       # ... or named groups, each varying together along the
     # history = ["history.u_L", "label.branch"]   # dimension it names; other keys: product
 
+    final = ["gap"]               # optional: more final values (series of the run files)
+
     [sweep]                       # scene key = list of values (TOML values, tables included)
     "cell.N" = [500.0, 1000.0]
     "material.e_p" = [0.8, 0.9]
@@ -52,7 +54,9 @@ end of any other.
 Robustness. A member that fails (the integration stops, an exception, a lost worker) is
 recorded with its message and the sweep goes on. A member whose run file in ``OUT.d/`` is
 complete (no ``.part``, status not incomplete, not stopped by a signal) and holds the same
-scene is not run again, so re-running the same command resumes an interrupted sweep.
+scene, written by the same package sources (``OUT.d/SOURCES``, a hash of them), is not run
+again, so re-running the same command resumes an interrupted sweep; after a change of the
+code every member is run again.
 SIGINT, SIGTERM and SIGHUP in the driver cancel the queued members, ask the running ones
 to stop and write the summary of what is done (status ``incomplete: …``). The summary is
 also rewritten at most every ``flush`` seconds while the sweep runs.
@@ -65,6 +69,7 @@ the members are submitted to an existing cluster (docs/sweeps.md).
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -94,6 +99,7 @@ FINAL_ATTRS = {
     "t_settled": ("s", "time at which the steady criterion held (NaN: it did not)"),
     "wall_time": ("s", "wall time of the run on its worker"),
     "stepping_time": ("s", "wall time of the time stepping on its worker"),
+    "member_time": ("s", "wall time of the whole member on its worker: scene, set-up, run, file"),
 }
 STATUS_FLAGS = ("pending", "steady", "finished", "interrupted", "failed")
 SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
@@ -103,6 +109,19 @@ _SCENE_UNITS = {("history", "u_L"): "m s-1", ("history", "N"): "Pa", ("initial",
 #: thread pinning of the workers (set before the worker process imports numpy or numba)
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
               "MKL_NUM_THREADS": "1"}
+
+
+@functools.lru_cache(maxsize=1)
+def sources_hash() -> str:
+    """A hash of the package's Python sources: member files of other sources are not reused."""
+    import hashlib
+
+    here = Path(__file__).resolve().parents[1]
+    h = hashlib.sha1()
+    for path in sorted(here.rglob("*.py")):
+        h.update(str(path.relative_to(here)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def key_units(key: str) -> str:
@@ -171,6 +190,7 @@ class Sweep:
     members: list = field(default_factory=list)
     t_end: float = 0.0
     fixed: list = field(default_factory=list)
+    final: list = field(default_factory=list)
 
     @property
     def shape(self) -> tuple:
@@ -196,7 +216,7 @@ def load_sweep(path: str | Path | None = None, text: str | None = None, base_dir
         d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ParameterError(f"sweep file is not valid TOML: {e}") from None
-    known = {"scene", "set", "kind", "zip", "sweep", "series"}
+    known = {"scene", "set", "kind", "zip", "sweep", "series", "final"}
     for k in d:
         if k not in known:
             raise ParameterError(f"unknown sweep entry '{k}'; known: {', '.join(sorted(known))}")
@@ -251,7 +271,7 @@ def load_sweep(path: str | Path | None = None, text: str | None = None, base_dir
             groups[name] = list(keys)
     elif z is not False:
         raise ParameterError(f"parameter 'zip' = {z!r} must be true, false or a [zip] table of groups")
-    axes, in_group = [], {k for g in groups.values() for k in g}
+    axes, group_of = [], {k: name for name, keys in groups.items() for k in keys}
     for name, keys in groups.items():
         n = {len(sw[k]) for k in keys}
         if len(n) != 1:
@@ -259,9 +279,11 @@ def load_sweep(path: str | Path | None = None, text: str | None = None, base_dir
                                  f"({', '.join(str(len(sw[k])) for k in keys)})")
         if all(k.startswith("label.") for k in keys):
             raise ParameterError(f"zip group '{name}' has only label keys: it would repeat the same scene")
-        axes.append(Axis(name, keys, {k: sw[k] for k in keys}, zipped=True))
-    for k in sw:
-        if k in in_group:
+    for k in sw:  # dimensions in the order of the keys of [sweep]; a zip group where its first key is
+        if k in group_of:
+            name = group_of[k]
+            if not any(a.name == name for a in axes):
+                axes.append(Axis(name, groups[name], {g: sw[g] for g in groups[name]}, zipped=True))
             continue
         if k.startswith("label."):
             raise ParameterError(f"sweep key '{k}': a label names the members of a zip group; put it in one")
@@ -273,7 +295,11 @@ def load_sweep(path: str | Path | None = None, text: str | None = None, base_dir
     series = d.get("series")
     if series is not None:
         series = _check_series(series)
-    out = Sweep(base=base, axes=axes, kind=kind, series=series, source=text, fixed=list(fixed))
+    extra = d.get("final", [])
+    if not isinstance(extra, list) or any(not isinstance(x, str) for x in extra):
+        raise ParameterError(f"parameter 'final' = {extra!r} must be a list of series names")
+    extra = [x for x in _check_series({"variables": extra})["variables"] if x not in FINAL] if extra else []
+    out = Sweep(base=base, axes=axes, kind=kind, series=series, source=text, fixed=list(fixed), final=extra)
     out.members = _members(out)
     return out
 
@@ -343,14 +369,14 @@ def _series_of(ds, series: dict, t_end: float, settled: bool) -> dict:
     return out
 
 
-def record_of(ds, series: dict | None = None, t_end: float = 0.0) -> dict:
+def record_of(ds, series: dict | None = None, t_end: float = 0.0, final=()) -> dict:
     """The summary record of one member from its run dataset (time in s): status, final
     values, settling time, steps, wall times and (with ``series``) the resampled series."""
     a = ds.attrs
     last = ds.isel(time=-1)
     status = str(a.get("status", "failed: no status in the run file"))
     rec = {"status": status}
-    for k in FINAL:
+    for k in tuple(FINAL) + tuple(final):
         rec[k] = float(last[k]) if k in ds else math.nan
     rec["t_final"] = float(last.time)
     ts = float(a.get("t_settled", -1.0))
@@ -379,13 +405,14 @@ def _steady_member(scene) -> dict:
     m = scene.material
     uL, N = float(scene.u_L.v[-1]), float(scene.N.v[-1])
     K = int(scene.data["run"]["points"])
+    ph = scene.physics.replace(eps_shear=0.0, eps_slip=0.0)  # the physical branch, as the steady solver takes it
     w0 = time.perf_counter()
-    if scene.preparation != "none":
+    if scene.preparation != "none":  # from rest, u_L raised quasi-statically (§3.3)
         r = partial.from_rest(m, N, uL, points=K)
     elif scene.mode == "volume":
-        r = steady.solve_complete(m, uL, H=scene.H_target, points=K)
+        r = steady.solve_complete(m, uL, H=scene.H_target, points=K, physics=ph)
     else:
-        r = steady.solve_complete(m, uL, N=N, points=K)
+        r = steady.solve_complete(m, uL, N=N, points=K, physics=ph)
     js = r.as_json()
     rec = {k: float(js.get(k, math.nan)) for k in FINAL}
     rec["u_L"] = uL
@@ -399,16 +426,20 @@ def run_member(spec: dict) -> dict:
     """Run one member on a worker: ``spec`` holds the base scene text, its overrides, the
     run file path, the kind and the series options. Never raises: a failure is returned as
     a record with status ``failed: …`` and the message."""
+    w0 = time.perf_counter()
     try:
         scene = load_scene(text=spec["base"], sets=spec["sets"])
         if spec["kind"] == "steady":
-            return _steady_member(scene)
-        from .run import setup
+            rec = _steady_member(scene)
+        else:
+            from .run import setup
 
-        res = setup(scene, spec["path"], progress=False, figure=False, handle_signals=False).run()
-        return record_of(res.dataset, spec.get("series"), spec.get("t_end", 0.0))
+            res = setup(scene, spec["path"], progress=False, figure=False, handle_signals=False).run()
+            rec = record_of(res.dataset, spec.get("series"), spec.get("t_end", 0.0), spec.get("final", ()))
     except Exception as e:  # noqa: BLE001 - one member's failure must not stop the sweep
-        return _failed(f"{type(e).__name__}: {e}")
+        rec = _failed(f"{type(e).__name__}: {e}")
+    rec["member_time"] = time.perf_counter() - w0
+    return rec
 
 
 def request_stop(reason: str = "SIGINT") -> None:
@@ -435,7 +466,7 @@ def _stop_members(client, pending, reason: str, grace: float = 30.0) -> None:
         pass
 
 
-def completed_record(path: Path, text: str, series=None, t_end: float = 0.0) -> dict | None:
+def completed_record(path: Path, text: str, series=None, t_end: float = 0.0, final=()) -> dict | None:
     """The record of a member whose run file ``path`` is complete and holds the scene
     ``text``; None if it must be run (missing, partial, another scene, stopped by a signal)."""
     if not path.is_file():
@@ -451,7 +482,7 @@ def completed_record(path: Path, text: str, series=None, t_end: float = 0.0) -> 
             return None
         from ..io.netcdf import open_dataset
 
-        return record_of(open_dataset(path), series, t_end)
+        return record_of(open_dataset(path), series, t_end, final)
     except (OSError, ValueError, KeyError):
         return None
 
@@ -532,9 +563,15 @@ def summary_dataset(sw: Sweep, records: list, *, state: str = "", members_dir: s
                                                       "flag_values": np.arange(len(STATUS_FLAGS), dtype=np.int32),
                                                       "flag_meanings": " ".join(STATUS_FLAGS)}),
     }
-    for k in FINAL + ("t_final", "t_settled", "wall_time", "stepping_time"):
+    for k in FINAL + ("t_final", "t_settled", "wall_time", "stepping_time", "member_time"):
         u, ln = FINAL_ATTRS[k]
-        data[k] = (dims, grid([r[k] if r else np.nan for r in records], float), {"units": u, "long_name": ln})
+        data[k] = (dims, grid([r.get(k, np.nan) if r else np.nan for r in records], float),
+                   {"units": u, "long_name": ln})
+    from ..models.variables import VARIABLES
+
+    for k in sw.final:
+        data[k] = (dims, grid([r.get(k, np.nan) if r else np.nan for r in records], float),
+                   {"units": VARIABLES[k].units, "long_name": f"final {VARIABLES[k].long_name}"})
     data["steps"] = (dims, grid([r["steps"] if r else -1 for r in records], np.int32),
                      {"units": "1", "long_name": "accepted time steps (-1: none recorded)"})
     data["scene"] = (dims, grid([m.text for m in sw.members], object), {"long_name": "scene of the member (TOML)"})
@@ -543,7 +580,6 @@ def summary_dataset(sw: Sweep, records: list, *, state: str = "", members_dir: s
                         {"long_name": "run file of the member, relative to the summary"})
     if sw.series:
         from ..io.summary import time_attrs
-        from ..models.variables import VARIABLES
 
         s = sw.series
         t_end = s["until"] or sw.t_end
@@ -561,7 +597,10 @@ def summary_dataset(sw: Sweep, records: list, *, state: str = "", members_dir: s
     ds.attrs = {"status": state or ("complete" if done == n else f"incomplete: {done} of {n} members done"),
                 "sweep_kind": sw.kind, "members": n, "members_done": done, "members_failed": failed,
                 "sweep_dimensions": " ".join(dims), "sweep_source": sw.source, "scene_base": sw.base,
-                "members_dir": members_dir}
+                "members_dir": members_dir, "sources": sources_hash()}
+    base = load_scene(text=sw.base, sets=sw.fixed)
+    for k, v in base.material.as_dict().items():  # the base scene's material (a swept entry overrides it)
+        ds.attrs[f"material_{k}"] = v
     return ds
 
 
@@ -650,9 +689,14 @@ def run_sweep(sw: Sweep, out, *, workers: int | None = None, scheduler: str | No
     s_end = (sw.series or {}).get("until") or sw.t_end
     records: list = [None] * len(sw.members)
     skipped = 0
-    if sw.kind == "transient":
+    stamp = ddir / "SOURCES"
+    reuse = not stamp.is_file() or stamp.read_text().strip() == sources_hash()
+    if not reuse:
+        log(f"{ddir}: member files of other package sources are run again (sources changed)")
+    stamp.write_text(sources_hash() + "\n")
+    if sw.kind == "transient" and reuse:
         for m in sw.members:
-            records[m.flat] = completed_record(ddir / m.file, m.text, sw.series, s_end)
+            records[m.flat] = completed_record(ddir / m.file, m.text, sw.series, s_end, sw.final)
             skipped += records[m.flat] is not None
     todo = [m for m in sw.members if records[m.flat] is None]
 
@@ -675,7 +719,7 @@ def run_sweep(sw: Sweep, out, *, workers: int | None = None, scheduler: str | No
                 futures = {}
                 for m in todo:
                     spec = {"base": sw.base, "sets": m.sets, "path": str(ddir / m.file), "kind": sw.kind,
-                            "series": sw.series, "t_end": s_end}
+                            "series": sw.series, "t_end": s_end, "final": sw.final}
                     futures[client.submit(run_member, spec, pure=False, key=f"member-{m.flat}-{os.getpid()}-"
                                                                          f"{time.time_ns()}")] = m
                 pending, last_write = set(futures), time.perf_counter()
@@ -714,7 +758,7 @@ def run_sweep(sw: Sweep, out, *, workers: int | None = None, scheduler: str | No
             if reason is not None and sw.kind == "transient":  # finished, not yet gathered
                 for m in sw.members:
                     if records[m.flat] is None:
-                        records[m.flat] = completed_record(ddir / m.file, m.text, sw.series, s_end)
+                        records[m.flat] = completed_record(ddir / m.file, m.text, sw.series, s_end, sw.final)
             done = sum(1 for r in records if r)
             failed = sum(1 for r in records if r and r["status"].startswith("failed"))
             state = "" if reason is None else f"incomplete: stopped by {reason}, {done} of {len(records)} members done"
