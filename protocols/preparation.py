@@ -118,7 +118,7 @@ def plot(ds, path: Path):
                 a.set_ylabel(label)
         ax[0, j].set_title(f"$N$ = {N:g} Pa")
         ax[-1, j].set_xlabel(r"initial solids fraction $\nu_1$ of the packing")
-    handles.append(plt.Line2D([], [], ls="none", marker="x", c="k", label="not settled (60 s)"))
+    handles.append(plt.Line2D([], [], ls="none", marker="x", c="k", label="not settled: failed or 60 s\n(last record)"))
     fig.legend(handles=handles, loc="outside right center", fontsize=8, title="final speed, history")
     fig.suptitle("Glass beads from rest: settled state against the preparation $\\nu_1$, the load $N$ and the "
                  "$u_L$ history\n(up: $0 \\to u_{end}$ in 2 s; down: $0 \\to 2$ m/s, held, lowered to $u_{end}$)",
@@ -159,12 +159,13 @@ def main():
               f"{time.perf_counter() - t0:.0f} s")
         ds = res.dataset
     MT = ds.attrs["material_M_T"]
+    print("settled values at nu1 = " + ", ".join(f"{v:g}" for v in ds.initial_nu1.values))
     for j, N in enumerate(ds.cell_N.values):
         for k in range(ds.sizes["history"]):
             m = ds.isel(cell_N=j, history=k)
             print(f"N = {N:6g} Pa  u_end = {float(m.u_end_value):4g} m/s {str(m.branch_value.values):4s}  M_s/M_T = "
                   + " ".join(f"{v:.3f}" for v in m.M_s.values / MT) + "   S/N = "
-                  + " ".join(f"{v:.3f}" for v in (m.S / m.N).values) + f"   (nu1 = {list(ds.initial_nu1.values)})")
+                  + " ".join(f"{v:.3f}" for v in (m.S / m.N).values))
     table(ds, out / "preparation.csv")
     plot(ds, out / "preparation.png")
     print(f"wrote {out / 'preparation.csv'}, {out / 'preparation.png'}")

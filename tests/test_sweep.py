@@ -113,11 +113,13 @@ def test_cli_bad_value_exits_2_and_writes_nothing(tmp_path):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["sweep.toml"]
 
 
-def test_zip_labels_and_tables(tmp_path, client):
+def test_zip_labels_tables_and_an_existing_scheduler(tmp_path, client):
     sw = load_sweep(write(tmp_path, f'scene = "{SCENES / "default.toml"}"\n{TINY}zip = true\n[sweep]\n'
                                     '"history.u_L" = [[[0, 0], [0.2, 0.6]], [[0, 0], [0.2, 1.2]]]\n'
                                     '"label.u_end" = [0.6, 1.2]\n'))
-    ds = run_sweep(sw, tmp_path / "z.nc", client=client, progress=False).dataset
+    # submitted to an existing cluster by its address, as --scheduler does
+    ds = run_sweep(sw, tmp_path / "z.nc", scheduler=client.scheduler.address, progress=False).dataset
+    assert client.status == "running" and len(client.nthreads()) == 2  # the cluster is left running
     assert ds.S.dims == ("member",) and ds.member.dtype == np.int32
     assert list(ds.u_end_value.values) == [0.6, 1.2]
     assert str(ds.history_u_L_value.values[1]) == "[[0, 0], [0.2, 1.2]]"
