@@ -63,6 +63,12 @@ def engine(sw, work: Path, k: int, S_ref) -> dict:
         assert np.array_equal(res.dataset.S.values, S_ref)
         out["warm"] = res.wall_time_s
         out["member_wall"] = float(np.sum(res.dataset.member_time.values))
+        if k == 1:  # idle time of the worker between one member's end and the next one's start
+            st = res.dataset.started.values.ravel()
+            mt = res.dataset.member_time.values.ravel()
+            o = np.argsort(st)
+            out["gap"] = float(np.mean(st[o][1:] - (st[o][:-1] + mt[o][:-1])))
+            out["lead"] = float(st[o][0])  # from the start of run_sweep to the first member's start
     finally:
         cluster = client.cluster
         client.close()
@@ -98,6 +104,8 @@ def main():
     print(f"engine overhead per member (1 warm worker: sweep wall time minus the time the worker spent in the "
           f"members, per member): {over:+.3f} s (goal < 0.3 s); the members themselves took "
           f"{res[1]['member_wall'] / n:.2f} s each against {t_bare / n:.2f} s bare")
+    print(f"  of which: the worker idle between two members {res[1]['gap']:.3f} s on average; "
+          f"{res[1]['lead']:.2f} s from the call to the first member's start")
     print(f"time to first result (cold, 2 workers): {res[2]['first']:.1f} s")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

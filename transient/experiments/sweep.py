@@ -100,6 +100,7 @@ FINAL_ATTRS = {
     "wall_time": ("s", "wall time of the run on its worker"),
     "stepping_time": ("s", "wall time of the time stepping on its worker"),
     "member_time": ("s", "wall time of the whole member on its worker: scene, set-up, run, file"),
+    "started": ("s", "time at which the member started on its worker, from the start of the sweep"),
 }
 STATUS_FLAGS = ("pending", "steady", "finished", "interrupted", "failed")
 SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
@@ -426,7 +427,7 @@ def run_member(spec: dict) -> dict:
     """Run one member on a worker: ``spec`` holds the base scene text, its overrides, the
     run file path, the kind and the series options. Never raises: a failure is returned as
     a record with status ``failed: …`` and the message."""
-    w0 = time.perf_counter()
+    w0, started = time.perf_counter(), time.time() - spec.get("t0", time.time())
     try:
         scene = load_scene(text=spec["base"], sets=spec["sets"])
         if spec["kind"] == "steady":
@@ -439,6 +440,7 @@ def run_member(spec: dict) -> dict:
     except Exception as e:  # noqa: BLE001 - one member's failure must not stop the sweep
         rec = _failed(f"{type(e).__name__}: {e}")
     rec["member_time"] = time.perf_counter() - w0
+    rec["started"] = started
     return rec
 
 
@@ -563,7 +565,8 @@ def summary_dataset(sw: Sweep, records: list, *, state: str = "", members_dir: s
                                                       "flag_values": np.arange(len(STATUS_FLAGS), dtype=np.int32),
                                                       "flag_meanings": " ".join(STATUS_FLAGS)}),
     }
-    for k in FINAL + ("t_final", "t_settled", "wall_time", "stepping_time", "member_time"):
+    for k in FINAL + ("t_final", "t_settled", "wall_time", "stepping_time", "member_time",
+              "started"):
         u, ln = FINAL_ATTRS[k]
         data[k] = (dims, grid([r.get(k, np.nan) if r else np.nan for r in records], float),
                    {"units": u, "long_name": ln})
@@ -685,7 +688,7 @@ def run_sweep(sw: Sweep, out, *, workers: int | None = None, scheduler: str | No
     ddir.mkdir(parents=True, exist_ok=True)
     rel_dir = ddir.name
     title = "transient: parameter sweep summary (Johnson & Jackson 1987 granular shear)"
-    t0 = time.perf_counter()
+    t0, t_epoch = time.perf_counter(), time.time()
     s_end = (sw.series or {}).get("until") or sw.t_end
     records: list = [None] * len(sw.members)
     skipped = 0
@@ -719,7 +722,7 @@ def run_sweep(sw: Sweep, out, *, workers: int | None = None, scheduler: str | No
                 futures = {}
                 for m in todo:
                     spec = {"base": sw.base, "sets": m.sets, "path": str(ddir / m.file), "kind": sw.kind,
-                            "series": sw.series, "t_end": s_end, "final": sw.final}
+                            "series": sw.series, "t_end": s_end, "final": sw.final, "t0": t_epoch}
                     futures[client.submit(run_member, spec, pure=False, key=f"member-{m.flat}-{os.getpid()}-"
                                                                          f"{time.time_ns()}")] = m
                 pending, last_write = set(futures), time.perf_counter()
