@@ -49,6 +49,7 @@ def write(tmp_path, text, name="sweep.toml") -> Path:
     return p
 
 
+@pytest.mark.slow
 def test_two_by_two_sweep_is_bit_identical_to_run_scene(tmp_path, client):
     sw = load_sweep(write(tmp_path, f'scene = "{SCENES / "default.toml"}"\n{TINY}'
                                     '[sweep]\n"cell.N" = [500.0, 1000.0]\n"material.e_p" = [0.8, 0.9]\n'
@@ -138,6 +139,7 @@ def test_steady_kind_matches_the_steady_solver(tmp_path, client):
         assert ds.S.values[i] == r.as_json()["S"] and ds.status.values[i] == "steady"
 
 
+@pytest.mark.slow
 def test_resume_skips_completed_members(tmp_path, client):
     p = write(tmp_path, f'scene = "{SCENES / "default.toml"}"\n{TINY}[sweep]\n"cell.N" = [500.0, 1000.0]\n')
     out = tmp_path / "r.nc"
@@ -191,6 +193,7 @@ def test_ctrl_c_leaves_a_summary_that_opens_and_the_same_command_resumes(tmp_pat
     np.testing.assert_array_equal(full.S.values[done], ds.S.values[done])
 
 
+@pytest.mark.slow
 def test_summary_passes_the_cf_checker(tmp_path, client):
     pytest.importorskip("compliance_checker")
     sw = load_sweep(write(tmp_path, f'scene = "{SCENES / "default.toml"}"\n{TINY}'

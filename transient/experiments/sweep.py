@@ -45,7 +45,8 @@ holds the values (strings, or the TOML text of a table). A zip group is one dime
 coordinate per key. Variables over the sweep dimensions: ``status`` (steady, finished,
 interrupted, failed: message, pending), ``status_flag``, the final ``S``, ``N``, ``H``,
 ``u_L``, ``M_s``, ``Delta``, ``t_final``, ``t_settled`` (settling time; NaN if the
-steady criterion did not hold), ``steps``, ``wall_time``, ``stepping_time``, ``scene``
+steady criterion did not hold), ``steps``, ``wall_time``, ``stepping_time`` (of the run),
+``member_time`` and ``started`` (the member on its worker, from the start of the sweep), ``scene``
 (the member's scene text) and ``file`` (its run file, relative to the summary); with
 ``[series]``, ``X_t`` over the sweep dimensions and ``time``: each member's series linearly
 interpolated on the common axis, held after the end of a settled run and NaN after the
