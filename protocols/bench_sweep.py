@@ -101,6 +101,9 @@ def main():
               f"time spent in the members {r['member_wall']:.1f} s")
     print(f"speed-up 2 vs 1 worker: cold {res[1]['cold'] / res[2]['cold']:.2f}x, warm {res[1]['warm'] / res[2]['warm']:.2f}x "
           f"(goal >= 1.8)")
+    for k in WORKERS:
+        print(f"{k} worker(s), warm: the workers were busy {res[k]['member_wall'] / (k * res[k]['warm']):.1%} of the "
+              f"wall time (the speed-up is bounded by the free cores, not by the engine, when this is ~100 %)")
     print(f"engine overhead per member (1 warm worker: sweep wall time minus the time the worker spent in the "
           f"members, per member): {over:+.3f} s (goal < 0.3 s); the members themselves took "
           f"{res[1]['member_wall'] / n:.2f} s each against {t_bare / n:.2f} s bare")
