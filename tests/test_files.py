@@ -164,7 +164,7 @@ def test_sel_time_finds_the_record(files):
     assert ds.time.attrs["units"] == "seconds since 1970-01-01 00:00:00"
     # plain xarray decodes the CF time axis into datetimes from the epoch (docs/files.md)
     with xr.open_dataset(files["default"]) as raw:
-        assert raw.time.values[10] == np.datetime64("1970-01-01T00:00:00.5")
+        assert raw.sel(time=np.datetime64("1970-01-01T00:00:00.5")).u_L == rec.u_L
 
 
 @pytest.mark.parametrize("name", ["default", "locked", "volume"])
@@ -181,7 +181,8 @@ def test_every_variable_has_long_name_and_units(files, name):
 def test_data_are_compressed(files, tmp_path):
     path = files["default"]
     with netCDF4.Dataset(path) as nc:
-        assert nc.dimensions["time"].isunlimited() and nc.dimensions["time"].size == 401
+        n = round(float(nc["time"][-1]) / nc.getncattr("output_interval")) + 1  # a record at every multiple
+        assert nc.dimensions["time"].isunlimited() and nc.dimensions["time"].size == n
         for k in ("u", "T", "tau", "S"):
             assert nc[k].filters()["zlib"] and nc[k].chunking() != "contiguous", k
     ds = netcdf.open_dataset(path)

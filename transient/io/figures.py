@@ -243,8 +243,9 @@ def draw_summary(ds, steady_values: dict | None = None):
                     if k == "u":
                         handles.append(h)
         if hot:
-            lo = min(np.nanmin(T[i]) for i in hot)
             hi = max(np.nanmax(T[i]) for i in hot)
+            # three decades (the "hot" criterion): a profile whose cold part (still at rest) lies below runs off the axis
+            lo = max(min(np.nanmin(T[i]) for i in hot), 1e-3 * hi)
             if hi > 10 * lo:  # a log axis only where T spans decades
                 ax[1, 1].set_xscale("log")
                 ax[1, 1].set_xlim(lo / 1.5, hi * 1.5)
