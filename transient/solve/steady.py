@@ -37,7 +37,8 @@ from scipy.optimize import brentq
 
 from ..discrete import operator as op
 from ..physics.closures import f1, f1_s, f2, f5, Nf
-from ..discrete.jacobian import block_jacobian
+from ..discrete.jacobian import block_jacobian, du_step
+from ..discrete.operator import evaluate
 from ..discrete.normal_stress import dsigma_dnu, load_for_height
 from ..physics.compiled import jit
 from ..discrete.parameters import param_vector
@@ -146,6 +147,60 @@ def _height_row(D, dm, N, P, c):
 
 
 @jit
+def block_jacobian_central(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
+    """The block-tridiagonal Jacobian of :func:`transient.discrete.jacobian.block_jacobian`
+    (same layout, steps and colouring) by central differences: 12 evaluations instead of 6,
+    truncation error O(h²) instead of O(h).
+
+    Why: in ln T the one-sided difference has the relative error h/2 ≈ 5e-7 (T = e^w, so
+    the second derivative of the conduction term is as large as the first). A thin shear
+    layer on a fine grid (0.2 % of M_T on 71 cells: cells 3e-7 m thick) has a Newton matrix
+    of condition number ~1e8, and that error then makes the Newton step wrong by O(1):
+    Newton stagnates at |F| ~ 1e4 1/s, the pseudo-transient fallback runs its 2000 steps
+    and fails too (glass, 160 Pa, from rest to 0.25 m/s: 50 such failures, 87 of the 91 s
+    at 71 cells). With central differences the same solve converges in 4 iterations."""
+    K = u.size
+    F = np.empty((2, K))
+    Fp = np.empty((2, K))
+    Fm = np.empty((2, K))
+    evaluate(u, w, dm, N, Ndot, Ub, Ut, P, F[0], F[1], D)
+    J = np.zeros((2, 2, K, 3))
+    up = u.copy()
+    wp = w.copy()
+    um = u.copy()
+    wm = w.copy()
+    nub = D[op.R_NU, :K].copy()
+    hs = np.zeros(K)
+    for v in range(2):
+        for r in range(3):
+            for j in range(r, K, 3):
+                if v == 0:
+                    h = du_step(u, j, uscale, dm, nub[j], P)
+                    up[j] = u[j] + h
+                    um[j] = u[j] - h
+                    hs[j] = up[j] - um[j]
+                else:
+                    h = 1e-7 * max(abs(w[j]), 1.0)
+                    wp[j] = w[j] + h
+                    wm[j] = w[j] - h
+                    hs[j] = wp[j] - wm[j]
+            evaluate(up, wp, dm, N, Ndot, Ub, Ut, P, Fp[0], Fp[1], D)
+            evaluate(um, wm, dm, N, Ndot, Ub, Ut, P, Fm[0], Fm[1], D)
+            for j in range(r, K, 3):
+                for i in range(max(j - 1, 0), min(j + 2, K)):
+                    for vi in range(2):
+                        J[vi, v, i, j - i + 1] = (Fp[vi, i] - Fm[vi, i]) / hs[j]
+                if v == 0:
+                    up[j] = u[j]
+                    um[j] = u[j]
+                else:
+                    wp[j] = w[j]
+                    wm[j] = w[j]
+    evaluate(u, w, dm, N, Ndot, Ub, Ut, P, F[0], F[1], D)  # leave D for the base state
+    return J, F
+
+
+@jit
 def _banded_newton_matrix(J, inv_dt):
     """inv_dt·I − J (inv_dt in 1/s) in LAPACK banded storage (l = u = 3) of the interleaved
     unknowns [u0, w0, u1, w1, …]; the same matrix as −block_to_banded(J) + inv_dt on the
@@ -187,6 +242,12 @@ class _Problem:
         self.P = param_vector(mat, physics, bottom=bottom)
         self.D = op.new_diag(K)
         self.uscale = max(u_L, 1e-3)
+        # central-difference Jacobian (see block_jacobian_central): always for a layer over a
+        # locked one (thin layers, cells of 1e-7 m: the one-sided Jacobian makes Newton
+        # diverge at 101+ cells and converge only linearly at 41), and switched on by _solve
+        # for complete shearing when Newton with the one-sided one stops contracting (there
+        # it is not needed at 41 cells and would cost 1.5x per solve)
+        self.central = bottom == "interface"
 
     def F(self, u, w):
         """Rates (du, dw) at the load self.N and the operator's success flag."""
@@ -223,7 +284,8 @@ class _Problem:
         """
         K = self.K
         N = self.N if s is None else math.exp(s)
-        J, F = block_jacobian(u, w, self.dm, N, 0.0, self.u_L, 0.0, self.P, self.D, self.uscale)
+        jac = block_jacobian_central if self.central else block_jacobian
+        J, F = jac(u, w, self.dm, N, 0.0, self.u_L, 0.0, self.P, self.D, self.uscale)
         ab = _banded_newton_matrix(J, inv_dt)
         if not np.all(np.isfinite(ab)):
             return None, F
@@ -281,9 +343,12 @@ def _solve(prob: _Problem, u, w, tol=1e-11, maxit=60, s=None):
     hok = True  # the last height solve converged (volume mode)
     if vol:
         s, hok = prob.project(w, s)
-    # pure Newton with step-size control on the natural norm
+    # pure Newton with step-size control on the natural norm; three full steps in a row that
+    # do not halve the step mean the one-sided Jacobian is too inexact for this matrix's
+    # conditioning (block_jacobian_central): the rest of the solve uses central differences
     ok = False
     prev_nrm = math.inf
+    slow = 0
     for it in range(maxit):
         it_total += 1
         st, F = prob.step(u, w, 0.0, s)
@@ -307,6 +372,10 @@ def _solve(prob: _Problem, u, w, tol=1e-11, maxit=60, s=None):
         if lam == 1.0 and prev_nrm < 1e-8 and nrm > 0.25 * prev_nrm:
             ok = True
             break
+        slow = slow + 1 if (lam == 1.0 and nrm > 0.5 * prev_nrm) else 0
+        if slow >= 3 and not prob.central:
+            prob.central = True
+            slow = 0
         prev_nrm = nrm if lam == 1.0 else math.inf
     if ok and hok:
         _, _, eok = prob.F_at(u, w, s) if vol else prob.F(u, w)
