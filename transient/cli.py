@@ -1,4 +1,4 @@
-"""Command line: ``python -m transient {run,steady,terminus} …`` (SI units; ``--help`` on each)."""
+"""Command line: ``python -m transient {run,steady,terminus,continue} …`` (SI units; ``--help`` on each)."""
 
 from __future__ import annotations
 
@@ -53,12 +53,71 @@ def _cmd_steady(args) -> int:
             raise ParameterError("--partial needs --N (the quasi-static history of §3.3 is at constant load)")
         res = partial.from_rest(mat, args.N, args.uL, points=args.points)
     else:
-        res = steady.solve_complete(mat, args.uL, N=args.N, H=args.H, nu_mean=args.nu_mean, points=args.points)
-        if res.wall["dudy_bottom"] > 0:
-            raise steady.NoSolution(
-                f"complete shearing does not exist at u_L = {args.uL} m/s: the shear rate at the lower plate would "
-                f"reverse (below the terminus); try --partial or a larger --uL")
+        return _emit(_steady_branches(mat, args), args.json)
     return _emit(res.as_json(), args.json)
+
+
+def _steady_branches(mat, args) -> dict:
+    """Complete shearing: every state found (docs/branches.md). The top-level keys are the
+    selected state's (transient.solve.branches.select); ``branches`` lists the admissible ones."""
+    from .solve import branches, steady
+
+    if args.nu_mean is not None and not 0 < args.nu_mean < mat.nu0:
+        raise ParameterError(f"parameter 'nu_mean' = {args.nu_mean} is outside the allowed range (0, nu0 = {mat.nu0})")
+    found = branches.search(mat, args.uL, N=args.N, H=args.H, nu_mean=args.nu_mean, points=args.points)
+    adm = found.admissible
+    if not adm:
+        raise steady.NoSolution(
+            f"complete shearing does not exist at u_L = {args.uL} m/s: the shear rate at the lower plate would "
+            f"reverse (below the terminus) or a slip would change sign; try --partial or a larger --uL")
+    out = found.result(found.selected).as_json()
+    out["branches"] = [s.as_json() for s in adm]
+    out["multiple"] = len(adm) > 1
+    out["selected_branch"] = next(i for i, s in enumerate(adm) if s is found.selected)
+    out["selected_by"] = found.selection.rule
+    return out
+
+
+def _cmd_continue(args) -> int:
+    """Pseudo-arclength continuation of every branch found at --from up to --to (docs/branches.md)."""
+    from .solve import branchfile
+    from .solve.continuation import trace_all
+    from .solve.family import Family, check_param_name
+
+    mat = _material(args)
+    check_param_name(args.param)
+    fixed = {"u_L": args.uL, "N": args.N, "H": args.H, "nu_mean": args.nu_mean, "M_s": args.M_s}
+    if fixed.get(args.param) is not None:
+        raise ParameterError(f"parameter '{args.param}' is the continuation parameter: give it by --from/--to only")
+    if args.points < 3:
+        raise ParameterError(f"parameter 'points' = {args.points} is outside the allowed range >= 3")
+    fam = Family(mat, args.param, points=args.points, **fixed)
+    fam.check(args.start)
+    fam.check(args.stop)
+    curves = trace_all(fam, args.start, args.stop, stability=not args.no_stability, ds=args.ds)
+    if not curves:
+        from .solve.steady import NoSolution
+
+        raise NoSolution(f"no steady state found at {args.param} = {args.start}")
+    cmd = "python -m transient " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["continue"] else "continue"
+    ds = branchfile.dataset(curves, command=cmd, fixed=fixed)
+    out = {"param": args.param, "from": args.start, "to": args.stop, "points": args.points,
+           "branches": [branchfile.curve_summary(c) for c in curves]}
+    if args.output:
+        out["file"] = branchfile.write(ds, args.output)
+    if args.figure:
+        branchfile.plot(curves, args.figure)
+        out["figure"] = args.figure
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for i, b in enumerate(out["branches"]):
+            folds = ", ".join(f"{f[args.param]:.8g}" for f in b["folds"]) or "none"
+            print(f"branch {i}: {b['points']} points, stopped: {b['reason']}, folds at {args.param} = {folds}")
+        for k in ("file", "figure"):
+            if k in out:
+                print(f"wrote {out[k]}")
+    return 0
 
 
 def _cmd_terminus(args) -> int:
@@ -124,6 +183,22 @@ def build_parser() -> argparse.ArgumentParser:
     common(q)
     q.add_argument("--nu-mean", dest="nu_mean", type=float, required=True, help="mean solids fraction")
     q.set_defaults(func=_cmd_terminus)
+
+    q = sub.add_parser("continue", help="follow steady branches in one parameter (folds, stability, branch file)")
+    common(q)
+    q.add_argument("--param", required=True, help="free parameter: u_L, N, nu_mean, M_s or a material parameter (e_w, ...)")
+    q.add_argument("--from", dest="start", type=float, required=True, help="start value of the parameter (SI, degrees)")
+    q.add_argument("--to", dest="stop", type=float, required=True, help="end value of the parameter")
+    q.add_argument("--uL", type=float, help="lower-plate speed, m/s (unless it is the parameter)")
+    q.add_argument("--N", type=float, help="normal load, Pa (constant load)")
+    q.add_argument("--H", type=float, help="sample height, m (constant volume)")
+    q.add_argument("--nu-mean", dest="nu_mean", type=float, help="mean solids fraction (constant volume)")
+    q.add_argument("--M-s", dest="M_s", type=float, help="mass of a shear layer over a locked layer, kg/m2 (partial shearing)")
+    q.add_argument("--ds", type=float, default=0.02, help="first arclength step (scaled; default 0.02)")
+    q.add_argument("--no-stability", action="store_true", help="skip the transient stability of each point")
+    q.add_argument("-o", "--output", help="branch file (CF netCDF)")
+    q.add_argument("--figure", help="branch figure (PNG)")
+    q.set_defaults(func=_cmd_continue)
 
     q = sub.add_parser("run", help="integrate a scene in time (default scene if none given)")
     q.add_argument("scene", nargs="?", help="scene TOML file (default: the package's default scene)")
