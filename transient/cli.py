@@ -130,6 +130,14 @@ def _cmd_terminus(args) -> int:
     out = {k: (bool(v) if k == "converged" else float(v)) for k, v in r.items() if k != "result"}
     out["uL_min_over_sqrt_gd"] = r["uL_min"] / mat.sqrt_gd
     out["u_L"] = r["uL_min"]
+    from .solve.continuation import terminus_branches
+
+    # the end of every branch found at the start speed (docs/branches.md); the top-level keys
+    # are the branch the steady solver's own continuation follows
+    br = terminus_branches(mat, args.nu_mean, points=args.points)
+    out["branches"] = br
+    out["multiple"] = len(br) > 1
+    out["followed_branch"] = min(range(len(br)), key=lambda i: abs(br[i]["uL_min"] - r["uL_min"])) if br else None
     return _emit(out, args.json)
 
 

@@ -56,6 +56,13 @@ RADIUS = 0.03
 COARSE = 16
 REFRESH = 1
 ABORT = 3.0
+#: a deflated Newton run whose (scaled) step has stayed above 1 for the last 5 of more than
+#: GIVE_UP iterations is abandoned: plain Newton from the starts converges in ≤ 23
+#: iterations where measured, its steps falling below 1 after ≤ 12
+GIVE_UP = 14
+#: ... and so is a run that drifts further than WANDER (scaled RMS: ln T by ~4 on average,
+#: T by a factor 50) from its start: the starts lie within ~1 of the states they reach
+WANDER = 4.0
 
 
 @dataclass(eq=False)
@@ -108,6 +115,8 @@ def starting_guesses(fam: Family, lam: float) -> list:
     profiles = [
         ("top-slip", uL * (0.75 + 0.2 * frac)),
         ("bottom-slip", uL * (0.05 + 0.2 * frac)),
+        ("bottom-slip, sheared", uL * (0.05 + 0.6 * frac)),
+        ("top-slip, sheared", uL * (0.35 + 0.6 * frac)),
         ("built-in", u_b),
         ("analytic", uL * frac),
         ("central band", uL * (0.5 + 0.45 * np.tanh(8.0 * (frac - 0.5)))),
@@ -123,10 +132,13 @@ def deflated_newton(fam: Family, z, lam, roots, *, power=POWER, radius=RADIUS, t
     shrinking (Shamanskii's variant: a chord step costs one operator evaluation and a
     back-substitution instead of 8 evaluations and a factorisation); the converged root is
     polished by full Newton afterwards. Gives up when the step has stayed above 1 (scaled)
-    for 4 iterations after the 6th: a start that does not converge must cost little."""
+    for the last 5 iterations after the GIVE_UP-th, or when the iterate comes within
+    ``abort`` × ρ of a known root (it is being drawn to it): a start that does not converge
+    must cost little."""
     refresh = REFRESH if refresh is None else refresh
     abort = ABORT if abort is None else abort
     z = z.copy()
+    z_start = z.copy()
     wz = fam.weights(lam)
     n = fam.n
     K = fam.K
@@ -158,7 +170,13 @@ def deflated_newton(fam: Family, z, lam, roots, *, power=POWER, radius=RADIUS, t
         if age > 1 and nrm > 0.5 * prev:
             age = refresh  # a chord step that no longer contracts: new Jacobian next time
         hist.append(nrm)
-        if it > 6 and min(hist[-4:]) > 1.0:
+        if it > GIVE_UP and min(hist[-5:]) > 1.0:
+            return z, False, it
+        last = hist[-5:]
+        if len(last) == 5 and min(last) > 0.5 and max(last) < 1.5 * min(last):
+            return z, False, it  # steps of constant size: drifting away, not converging
+        e0 = (z - z_start) * wz
+        if float(e0 @ e0) / n > WANDER ** 2:
             return z, False, it
         prev = nrm
         ratio = 0.0
@@ -203,9 +221,9 @@ def find_states(fam: Family, lam: float, *, starts=None, with_stability: bool = 
     result), deflated from the outset. ``per_start``: how many roots one start may yield.
     ``coarse``: search on a grid of that many cells and continue each root found there to
     the family's grid by deflated Newton from its interpolated profile (None: search on the
-    family's grid). ``staged``: run the top-slip and bottom-slip starts first and the other
-    three only if those leave more than one admissible state, or none (the cheap case of one
-    state costs two starts); False runs all five."""
+    family's grid). ``staged``: run the two extreme starts (top-slip, bottom-slip) first and
+    the other five only unless they leave exactly one admissible state and it is stable
+    (the cheap case of one state costs two starts); False runs all seven."""
     fs = fam.with_points(coarse) if coarse is not None and fam.K > coarse else fam
     roots: list = []
     if first is not None:
@@ -218,29 +236,44 @@ def find_states(fam: Family, lam: float, *, starts=None, with_stability: bool = 
     n_known = len(roots)
     st = starts if starts is not None else starting_guesses(fs, lam)
     n1 = 2 if (staged and starts is None) else len(st)
+    fine = [first] if first is not None else []
+    cache: dict = {}
+
+    def states_now():
+        # roots of the search grid continued to the family's grid, classified (cached by id)
+        if fs is fam:
+            src = roots
+        else:
+            for name, zc in roots[n_known:]:
+                if id(zc) in cache:
+                    continue
+                cache[id(zc)] = True
+                z, ok, _ = deflated_newton(fam, fs.regrid(zc, fam), lam, [r for _, r in fine])
+                if ok:
+                    z, ok, _ = fam.newton(z, lam, maxit=6)
+                if ok and not any(_same(fam, lam, z, r) for _, r in fine):
+                    fine.append((name, z))
+            src = fine
+        out = []
+        for name, z in src:
+            key = ("state", id(z))
+            if key not in cache:
+                d = fam.diagnostics(z, lam)
+                state = State(z=z, diag=d, admissible=admissible(d), start=name)
+                if state.admissible and with_stability:
+                    sres = _stability(fam, z, lam, physics_t=physics_t)
+                    state.growth_rate, state.stable = sres.growth_rate, sres.stable
+                cache[key] = state
+            out.append(cache[key])
+        return out
+
     _search(fs, lam, st[:n1], roots, per_start)
-    if n1 < len(st):
-        n_adm = sum(admissible(fs.diagnostics(z, lam)) for _, z in roots)
-        if n_adm != 1:
-            _search(fs, lam, st[n1:], roots, per_start)
-    if fs is fam:
-        fine = roots
-    else:
-        fine = [first] if first is not None else []
-        for name, zc in roots[n_known:]:
-            z, ok, _ = deflated_newton(fam, fs.regrid(zc, fam), lam, [r for _, r in fine])
-            if ok:
-                z, ok, _ = fam.newton(z, lam, maxit=6)
-            if ok and not any(_same(fam, lam, z, r) for _, r in fine):
-                fine.append((name, z))
-    out = []
-    for name, z in fine:
-        d = fam.diagnostics(z, lam)
-        st = State(z=z, diag=d, admissible=admissible(d), start=name)
-        if st.admissible and with_stability:
-            s = _stability(fam, z, lam, physics_t=physics_t)
-            st.growth_rate, st.stable = s.growth_rate, s.stable
-        out.append(st)
+    out = states_now()
+    adm = [x for x in out if x.admissible]
+    # the cheap case: one admissible state, stable (or stability not asked for)
+    if n1 < len(st) and not (len(adm) == 1 and (adm[0].stable or not with_stability)):
+        _search(fs, lam, st[n1:], roots, per_start)
+        out = states_now()
     out.sort(key=lambda s: (not s.admissible, s.S))
     return out
 

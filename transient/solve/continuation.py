@@ -357,10 +357,32 @@ def trace_all(family: Family, lam_from: float, lam_to: float, *, stability: bool
     if states is None:
         from .branches import find_states
 
-        states = [s.z for s in find_states(family, lam_from, with_stability=False) if s.admissible]
+        states = [s.z for s in find_states(family, lam_from, with_stability=False, staged=False) if s.admissible]
     curves: list = []
     for z in states:
         if _on_curve(family, lam_from, z, curves):
             continue
         curves.append(Continuation(family, **kw).run(z, lam_from, lam_to, stability=stability))
     return curves
+
+
+def terminus_branches(mat, nu_mean: float, *, points: int = 41, uL_start: float | None = None,
+                      physics=None, stability: bool = True) -> list:
+    """The end of every complete-shearing branch at mean solids fraction ν̄ when u_L is
+    lowered from ``uL_start`` (default 20 √(g d), as :func:`transient.solve.steady.terminus`):
+    each admissible state found there is continued in u_L down to uL_start/100 and its end
+    located (``end:bottom``: ∂u/∂y = 0 at the lower plate, the terminus; another reason if a
+    slip reverses first). Returns dicts with uL_min (m/s), uL_min_over_sqrt_gd, N, S (Pa),
+    H (m), reason, stable (at the end), folds (u_L of each fold, m/s)."""
+    from ..physics.switches import STEADY_PHYSICS
+
+    fam = Family(mat, "u_L", nu_mean=nu_mean, points=points, physics=physics or STEADY_PHYSICS)
+    u0 = uL_start if uL_start is not None else 20.0 * mat.sqrt_gd
+    curves = trace_all(fam, u0, u0 / 100.0, stability=stability)
+    out = []
+    for c in curves:
+        q = c.points[-1]
+        out.append({"uL_min": q.lam, "uL_min_over_sqrt_gd": q.lam / mat.sqrt_gd, "N": q.diag["N"], "S": q.diag["S"],
+                    "H": q.diag["H"], "reason": c.reason, "stable": q.stable, "growth_rate": q.growth_rate,
+                    "folds": [p.lam for p in c.folds]})
+    return out
