@@ -96,8 +96,13 @@ class State:
                 "growth_rate": float(self.growth_rate), "label": self.label}
 
 
-def starting_guesses(fam: Family, lam: float) -> list:
-    """[(name, z)] of the starts listed in the module docstring (at the family's value λ)."""
+def starting_guesses(fam: Family, lam: float, known=None) -> list:
+    """[(name, z)] of the starts listed in the module docstring (at the family's value λ).
+
+    ``known``: a state z already found; its temperature profile (and load) then replaces the
+    uniform one of the built-in guess in every start (the u profiles are the starts' own).
+    A cold uniform T far from any state made each operator evaluation of a start ~4x dearer
+    (the wall conditions fall back to bracketed solves) and Newton slower."""
     pr = fam.problem(lam)
     K = fam.K
     mat = pr.mat
@@ -121,6 +126,10 @@ def starting_guesses(fam: Family, lam: float) -> list:
         ("analytic", uL * frac),
         ("central band", uL * (0.5 + 0.45 * np.tanh(8.0 * (frac - 0.5)))),
     ]
+    if known is not None:
+        _, w_b, s_k = fam.split(known)
+        w_b = np.array(w_b)
+        s = s_k
     return [(nm, fam.pack(u, w_b, s)) for nm, u in profiles]
 
 
@@ -234,7 +243,7 @@ def find_states(fam: Family, lam: float, *, starts=None, with_stability: bool = 
             if ok:
                 roots.append((first[0], z))
     n_known = len(roots)
-    st = starts if starts is not None else starting_guesses(fs, lam)
+    st = starts if starts is not None else starting_guesses(fs, lam, roots[0][1] if roots else None)
     n1 = 2 if (staged and starts is None) else len(st)
     fine = [first] if first is not None else []
     cache: dict = {}

@@ -129,10 +129,24 @@ def _segments(x, y, stable):
     return out
 
 
-def plot(curves, path=None, *, ax=None, ykey: str = "S", label_prefix: str = "branch"):
-    """Branch figure: ``ykey`` (a diagnostic, default S) against the parameter; stable solid,
-    unstable dashed, folds ×, ends ○. Draws into ``ax`` if given, else a new figure written
-    to ``path``. Returns the axes."""
+def _value(diag: dict, key: str) -> float:
+    if key == "slip_top_fraction":
+        return diag["slip_top"] / (diag["slip_top"] + diag["slip_bottom"])
+    return diag[key]
+
+
+YLABEL = {"S": "$S$ (Pa)", "N": "$N$ (Pa)", "H": "$H$ (m)", "M_s": "$M_s$ (kg m$^{-2}$)",
+          "slip_top": "slip at the upper plate (m s$^{-1}$)", "slip_bottom": "slip at the lower wall (m s$^{-1}$)",
+          "slip_top_fraction": "slip$_{top}$ / (slip$_{top}$ + slip$_{bottom}$)"}
+SYMBOL = {"u_L": "$u_L$", "N": "$N$", "nu_mean": r"$\bar\nu$", "M_s": "$M_s$", "e_w": "$e_w$", "e_p": "$e_p$",
+          "phi_prime": r"$\phi'$", "phi": r"$\phi$"}
+
+
+def plot(curves, path=None, *, axes=None, keys=("S", "slip_top_fraction"), legend: bool = True):
+    """Branch figure, one panel per key of ``keys`` (diagnostics, or "slip_top_fraction")
+    against the parameter: stable parts solid, unstable dashed, folds ×, branch ends ○,
+    legend outside the axes. Draws into ``axes`` (one per key) if given, else into a new
+    figure written to ``path``. Returns the axes."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -140,50 +154,52 @@ def plot(curves, path=None, *, ax=None, ykey: str = "S", label_prefix: str = "br
     from matplotlib.lines import Line2D
 
     fam = curves[0].family
-    own = ax is None
+    own = axes is None
     if own:
-        fig, ax = plt.subplots(figsize=(7.5, 4.2), constrained_layout=True)
-    units = {"S": "Pa", "N": "Pa", "H": "m", "M_s": "kg m$^{-2}$", "slip_top": "m s$^{-1}$",
-             "slip_bottom": "m s$^{-1}$"}
-    for i, c in enumerate(curves):
-        col = OKABE_ITO[i % len(OKABE_ITO)]
-        x = c.lam
-        y = c.series(ykey)
-        st = np.array([p.stable for p in c.points])
-        for xs, ys, s in _segments(x, y, st):
-            ax.plot(xs, ys, "-" if s else "--", color=col, lw=1.6)
-        for p in c.points:
-            if p.kind == "fold":
-                ax.plot(p.lam, p.diag[ykey], "x", color="k", ms=8, mew=1.8)
-            elif p.kind == "end":
-                ax.plot(p.lam, p.diag[ykey], "o", mfc="none", color=col, ms=7)
-    handles = [Line2D([], [], color=OKABE_ITO[i % len(OKABE_ITO)], lw=1.6,
-                      label=f"{label_prefix} {i}: {_describe(c)}") for i, c in enumerate(curves)]
-    handles += [Line2D([], [], color="0.3", lw=1.6, label="stable"),
-                Line2D([], [], color="0.3", lw=1.6, ls="--", label="unstable"),
-                Line2D([], [], color="k", marker="x", ls="none", mew=1.8, label="fold"),
-                Line2D([], [], color="0.3", marker="o", mfc="none", ls="none", label="branch end")]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
+        fig, axes = plt.subplots(len(keys), 1, figsize=(7.5, 2.4 + 2.2 * len(keys)), sharex=True,
+                                 constrained_layout=True, squeeze=False)
+        axes = list(axes[:, 0])
+    for ax, key in zip(axes, keys):
+        for i, c in enumerate(curves):
+            col = OKABE_ITO[i % len(OKABE_ITO)]
+            x = c.lam
+            y = np.array([_value(p.diag, key) for p in c.points])
+            st = np.array([p.stable for p in c.points])
+            for xs, ys, stab in _segments(x, y, st):
+                ax.plot(xs, ys, "-" if stab else "--", color=col, lw=1.6)
+            for p in c.points:
+                if p.kind == "fold":
+                    ax.plot(p.lam, _value(p.diag, key), "x", color="k", ms=8, mew=1.8)
+                elif p.kind == "end":
+                    ax.plot(p.lam, _value(p.diag, key), "o", mfc="none", color=col, ms=7)
+        ax.set_ylabel(YLABEL.get(key, key))
+        ax.grid(alpha=0.3)
+    if legend:
+        handles = [Line2D([], [], color=OKABE_ITO[i % len(OKABE_ITO)], lw=1.6, label=f"branch {i}: {_describe(c)}")
+                   for i, c in enumerate(curves)]
+        handles += [Line2D([], [], color="0.3", lw=1.6, label="stable"),
+                    Line2D([], [], color="0.3", lw=1.6, ls="--", label="unstable"),
+                    Line2D([], [], color="k", marker="x", ls="none", mew=1.8, label="fold"),
+                    Line2D([], [], color="0.3", marker="o", mfc="none", ls="none", label="branch end")]
+        axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
     p = fam.param
     pu = param_units(p).replace("m s-1", "m s$^{-1}$").replace("kg m-2", "kg m$^{-2}$")
-    sym = {"u_L": "$u_L$", "N": "$N$", "nu_mean": r"$\bar\nu$", "M_s": "$M_s$", "e_w": "$e_w$", "e_p": "$e_p$",
-           "phi_prime": r"$\phi'$", "phi": r"$\phi$"}.get(p, p)
-    ax.set_xlabel(f"{sym} ({pu})" if pu != "1" else sym)
-    ysym = {"S": "$S$", "N": "$N$", "H": "$H$", "M_s": "$M_s$", "slip_top": "slip at the upper plate",
-            "slip_bottom": "slip at the lower wall"}.get(ykey, ykey)
-    ax.set_ylabel(f"{ysym} ({units.get(ykey, '1')})")
-    ax.grid(alpha=0.3)
+    sym = SYMBOL.get(p, p)
+    axes[-1].set_xlabel(f"{sym} ({pu})" if pu != "1" else sym)
     if own:
         if path is not None:
             fig.savefig(path, dpi=130)
         plt.close(fig)
-    return ax
+    return axes
 
 
 def _describe(c) -> str:
-    a = c.points[0].diag
-    top = a["slip_top"] > a["slip_bottom"]
-    return f"{'top' if top else 'bottom'}-slip at start, {c.reason}"
+    """Where the slip is on the stable part of a curve (or anywhere on it if none is stable)."""
+    pts = [p for p in c.points if p.stable] or c.points
+    f = np.array([_value(p.diag, "slip_top_fraction") for p in pts])
+    lo, hi = float(f.min()), float(f.max())
+    where = "upper plate" if lo > 0.6 else ("lower wall" if hi < 0.4 else "both walls")
+    return f"slip mostly at the {where}" if where != "both walls" else "slip at both walls"
 
 
 def curve_summary(c) -> dict:

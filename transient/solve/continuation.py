@@ -243,20 +243,21 @@ class Continuation:
 
     # ------------------------------------------------------------------------------ driver
     def run(self, z0, lam_from: float, lam_to: float, *, stability: bool = True, start_kind: str = "start",
-            physics_t=None) -> Curve:
+            physics_t=None, window=None) -> Curve:
         """Trace the branch through the steady state z0 at λ = lam_from towards lam_to.
 
         z0 must be a converged zero at lam_from (it is polished here). The branch is followed
         until it reaches lam_to, comes back to lam_from, ends (admissibility margin) or the
         step size underflows. ``stability``: compute the transient growth rate of every point
-        (``physics_t``: the transient's physics, default smoothed widths)."""
+        (``physics_t``: the transient's physics, default smoothed widths). ``window``:
+        (lo, hi) bounds of λ instead of (lam_from, lam_to) (lam_from inside it)."""
         f = self.f
         f.check(lam_from)
         f.check(lam_to)
         if lam_to == lam_from:
             raise ParameterError("parameter window is empty: --from equals --to")
-        lam_lo, lam_hi = min(lam_from, lam_to), max(lam_from, lam_to)
-        self.lam_s = abs(lam_to - lam_from)
+        lam_lo, lam_hi = (min(lam_from, lam_to), max(lam_from, lam_to)) if window is None else window
+        self.lam_s = abs(lam_hi - lam_lo)
         self.wz = f.weights(lam_from)
         z, ok, _ = f.newton(z0, lam_from)
         if not ok:
@@ -386,3 +387,50 @@ def terminus_branches(mat, nu_mean: float, *, points: int = 41, uL_start: float 
                     "H": q.diag["H"], "reason": c.reason, "stable": q.stable, "growth_rate": q.growth_rate,
                     "folds": [p.lam for p in c.folds]})
     return out
+
+
+def crossings(family: Family, curve: Curve, lam: float) -> list:
+    """States z of ``curve`` at λ: Newton at λ from each pair of consecutive points that
+    brackets it (a curve with folds crosses a value several times)."""
+    out = []
+    pts = curve.points
+    for a, b in zip(pts[:-1], pts[1:]):
+        if (a.lam - lam) * (b.lam - lam) <= 0 and a.lam != b.lam:
+            w = (lam - a.lam) / (b.lam - a.lam)
+            z, ok, _ = family.newton((1 - w) * a.z + w * b.z, lam)
+            if ok:
+                out.append(z)
+    return out
+
+
+def trace_window(family: Family, lo: float, hi: float, *, starts=None, stability: bool = True, **kw) -> list:
+    """Every branch met in the window [lo, hi] from the states found at each value of
+    ``starts`` (default lo, the middle and hi): a state not already on a traced curve is
+    continued to both ends of the window and the two halves joined into one curve. Returns
+    the curves (points ordered along each)."""
+    from .branches import find_states
+
+    starts = (lo, 0.5 * (lo + hi), hi) if starts is None else starts
+    curves: list = []
+    wz = None
+    for lam0 in starts:
+        wz = family.weights(lam0)
+        states = [s.z for s in find_states(family, lam0, with_stability=False, staged=False) if s.admissible]
+        for z in states:
+            known = [q for c in curves for q in crossings(family, c, lam0)]
+            if any(float(np.max(np.abs((z - q) * wz))) < 1e-6 for q in known):
+                continue
+            halves = []
+            for end in (lo, hi):
+                if end == lam0:
+                    continue
+                halves.append(Continuation(family, **kw).run(z, lam0, end, stability=stability, window=(lo, hi)))
+            if len(halves) == 2:
+                a, b = halves
+                a.points[0].kind = "regular"
+                pts = a.points[::-1] + b.points[1:]
+                reason = f"{a.reason}|{b.reason}"
+            else:
+                pts, reason = halves[0].points, halves[0].reason
+            curves.append(Curve(family=family, points=pts, reason=reason, ds=halves[0].ds))
+    return curves
