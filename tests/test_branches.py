@@ -374,3 +374,17 @@ def test_random_transients_from_rest_land_on_a_listed_stable_branch(case):
         assert err < 1e-5, (case, [(s.S, s.diag[key]) for s in stable], float(last.S), float(last[key]))
     if not stable:
         assert not forward, "the transient settled on a forward complete shearing that steady does not list"
+    # every listed state, given to the transient: a stable one stays put, an unstable one
+    # perturbed by 1e-6 leaves (run for 16 e-folding times of its growth rate, at most 3 s)
+    fam = found.family
+    rng = np.random.default_rng(case)
+    for st in found.admissible:
+        u, w, s_ = fam.split(st.z)
+        u, w = np.array(u), np.array(w)
+        if st.stable:
+            u1, w1 = _integrate(fam, uL, u, w, 0.3, s=s_)
+            assert rel(fam.diagnostics(fam.pack(u1, w1, s_), uL)["S"], st.S) < 1e-6
+        else:
+            u1, w1 = _integrate(fam, uL, u * (1 + 1e-6 * rng.standard_normal(K)),
+                                w + 1e-6 * rng.standard_normal(K), min(16.0 / st.growth_rate, 3.0), s=s_)
+            assert np.max(np.abs(u1 / u - 1)) > 1e-3

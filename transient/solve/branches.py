@@ -63,6 +63,7 @@ GIVE_UP = 14
 #: ... and so is a run that drifts further than WANDER (scaled RMS: ln T by ~4 on average,
 #: T by a factor 50) from its start: the starts lie within ~1 of the states they reach
 WANDER = 4.0
+DAMP = 1.5
 
 
 @dataclass(eq=False)
@@ -199,7 +200,7 @@ def deflated_newton(fam: Family, z, lam, roots, *, power=POWER, radius=RADIUS, t
             ratio += gi / mi
         alpha = 1.0 / (1.0 - ratio) if ratio != 1.0 else 1.0
         step = alpha * d
-        damp = min(1.0, 3.0 / max(float(np.max(np.abs(step[1:2 * K:2]))), 1e-300))
+        damp = min(1.0, DAMP / max(float(np.max(np.abs(step[1:2 * K:2]))), 1e-300))
         z = z + damp * step
     return z, False, maxit
 
