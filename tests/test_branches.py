@@ -388,3 +388,15 @@ def test_random_transients_from_rest_land_on_a_listed_stable_branch(case):
             u1, w1 = _integrate(fam, uL, u * (1 + 1e-6 * rng.standard_normal(K)),
                                 w + 1e-6 * rng.standard_normal(K), min(16.0 / st.growth_rate, 3.0), s=s_)
             assert np.max(np.abs(u1 / u - 1)) > 1e-3
+
+
+def test_sweep_from_a_unique_state_reaches_a_listed_state(bistable):
+    """Continuing from e_w = 0.6 (one state) to 0.9 meets the upper-plate state of the search."""
+    mat = material("polystyrene", e_w=0.6)
+    r = steady.solve_complete(mat, BI_U, N=BI_N, points=K)
+    fam = Family(BI, "e_w", u_L=BI_U, N=BI_N, points=K)
+    assert len([s for s in branches.find_states(fam, 0.6) if s.admissible]) == 1
+    zs = branches.sweep_states(fam, 0.9, 0.6, fam.pack(r.u, r.w))
+    assert len(zs) == 1
+    S = fam.diagnostics(zs[0], 0.9)["S"]
+    assert rel(S, bistable.admissible[0].S) < 1e-9

@@ -85,6 +85,7 @@ def _cmd_continue(args) -> int:
     from .solve.family import Family, check_param_name
 
     mat = _material(args)
+    args.param = {"uL": "u_L", "nu-mean": "nu_mean", "M-s": "M_s"}.get(args.param, args.param)
     check_param_name(args.param)
     fixed = {"u_L": args.uL, "N": args.N, "H": args.H, "nu_mean": args.nu_mean, "M_s": args.M_s}
     if fixed.get(args.param) is not None:

@@ -9,14 +9,21 @@ which has the same roots except r_1 … r_k (where G → ∞). Its Newton step i
 Newton step δ = −J⁻¹F scaled by 1/(1 − ∇m·δ/m), so it costs one banded solve, as plain Newton
 does. p = 2 and ρ = 0.03 (``POWER``, ``RADIUS``; see there).
 
-Starts (:func:`starting_guesses`), each in turn, restarted with all roots found so far
-deflated until it fails to converge: the steady solver's own result (its built-in guess,
-with its pseudo-transient fallback), then Newton from the built-in guess, the analytic-limit
-profile (u linear from 0 to u_L, no slip, uniform T of the analytic limit), a top-slip
-profile (material moving nearly with the lower plate), a bottom-slip profile (material
-nearly at rest) and a central shear band. With N ≫ the sample's weight the two plates are
-nearly symmetric and nearly elastic plates let the shear concentrate at either one: the
-top-slip and bottom-slip starts then converge to different states.
+Starts (:func:`starting_guesses`): the steady solver's own result (its built-in guess, with
+its pseudo-transient fallback) is deflated from the outset; then seven u profiles, each
+with the temperature profile of that known state: top-slip (material moving nearly with the
+lower plate) and bottom-slip (material nearly at rest), the same two with shear across the
+layer, the built-in guess, the analytic-limit profile (u linear from 0 to u_L) and a
+central shear band. Each start is rerun (``per_start`` = 2) with all roots found so far
+deflated. The search runs on ``COARSE`` = 16 cells and continues every root found there to
+the grid asked for; it is staged: the two extreme starts first, the other five only unless
+they leave exactly one admissible state and it is stable. With N ≫ the sample's weight the
+two plates are nearly symmetric and nearly elastic plates let the shear concentrate at
+either one: the top-slip and bottom-slip starts then converge to different states.
+Numerical settings of the search (exposed as module constants, each justified where it is
+defined): ``POWER``, ``RADIUS``, ``ABORT``, ``GIVE_UP``, ``WANDER``, ``DAMP``, ``COARSE``.
+They decide how much the search costs and which states it finds, never a state's values
+(each root is polished by plain Newton on the grid asked for).
 
 A root is *admissible* when its shear rates and slips have the signs the steady equations
 assume (:func:`transient.solve.family.admissible`); inadmissible roots are deflated too
@@ -29,7 +36,9 @@ met by continuing from another parameter value (where the state is unique) to th
 Which state the top-level keys of ``steady --json`` report (:func:`select`): the only stable
 state if there is one; with several stable states, the one a start-up from rest reaches
 (the transient from rest on the same grid, lower plate brought to u_L linearly in ``ramp``
-= 0.2 s, the default scene's); with none, the steady solver's own result.
+= 0.2 s, the default scene's); with none, the steady solver's own result. (A start-up from
+rest can also end on a state with a locked layer while a stable complete-shearing state
+exists; no transient is run to detect that when the stable state is unique.)
 """
 
 from __future__ import annotations
@@ -63,6 +72,9 @@ GIVE_UP = 14
 #: ... and so is a run that drifts further than WANDER (scaled RMS: ln T by ~4 on average,
 #: T by a factor 50) from its start: the starts lie within ~1 of the states they reach
 WANDER = 4.0
+#: Newton steps are damped to |Δ ln T| ≤ DAMP: 3 (the steady solver's cap) let the starts
+#: jump to far, cold or hot states where each evaluation costs ~4x more; 1.5 found the most
+#: states on a 162-case test grid (129 against 125 with 3 and 122 with 0.5) at 60 % of the cost
 DAMP = 1.5
 
 
