@@ -91,10 +91,12 @@ class State:
 
     @property
     def S(self) -> float:
+        """Shear stress on the upper plate, Pa."""
         return self.diag["S"]
 
     @property
     def label(self) -> str:
+        """"top-slip" or "bottom-slip" (one slip more than twice the other), else "both-plates"."""
         a, b = self.diag["slip_top"], self.diag["slip_bottom"]
         if a > 2 * b:
             return "top-slip"
@@ -103,6 +105,7 @@ class State:
         return "both-plates"
 
     def as_json(self) -> dict:
+        """The ``branches`` entry of ``steady --json`` (SI; growth_rate in 1/s)."""
         d = self.diag
         return {"S": d["S"], "N": d["N"], "H": d["H"], "M_s": d["M_s"], "slip_top": d["slip_top"],
                 "slip_bottom": d["slip_bottom"], "stable": bool(self.stable),
@@ -367,10 +370,12 @@ class Search:
 
     @property
     def admissible(self) -> list:
+        """The states of the model (admissible roots), by S."""
         return [s for s in self.states if s.admissible]
 
     @property
     def selected(self):
+        """The state the top-level keys report (None if there is none)."""
         i = self.selection.index
         return None if i is None else self.states[i]
 

@@ -66,6 +66,7 @@ class Point:
 
     @property
     def stable(self) -> bool:
+        """Growth rate < 0 (False where it was not computed)."""
         return bool(self.growth_rate < 0.0)
 
 
@@ -85,10 +86,12 @@ class Curve:
 
     @property
     def folds(self) -> list:
+        """The fold points, in order along the curve."""
         return [p for p in self.points if p.kind == "fold"]
 
     @property
     def lam(self) -> np.ndarray:
+        """The parameter at every point (units of the parameter)."""
         return np.array([p.lam for p in self.points])
 
     def series(self, key: str) -> np.ndarray:

@@ -68,6 +68,7 @@ class Stability:
 
     @property
     def stable(self) -> bool:
+        """Every eigenvalue found has a negative real part."""
         return bool(self.growth_rate < 0.0)
 
 
@@ -97,9 +98,11 @@ class VolumeJacobian:
         self.V = np.column_stack([sx, self.JL.T @ p + float(p @ f) * sx])
 
     def matvec(self, x):
+        """J_vol x (1/s times the units of x)."""
         return self.JL @ x + self.U @ (self.V.T @ x)
 
     def dense(self) -> np.ndarray:
+        """J_vol as a dense array (for checks)."""
         return self.JL.toarray() + self.U @ self.V.T
 
     def shifted_inverse(self, sigma: float):
