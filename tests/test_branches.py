@@ -347,13 +347,11 @@ def _random_cases(n=30, seed=20261215):
 @pytest.mark.slow
 @pytest.mark.parametrize("case", range(30))
 def test_random_transients_from_rest_land_on_a_listed_stable_branch(case):
-    """A transient from rest that settles on a forward complete shearing (no locked cell,
-    both slips above 100 eps_slip, every shear rate below −10 eps_shear = the transient's
-    lock rate) is on one of the stable states `steady` lists (1e-5 in S and in H, or N at
-    constant volume). When `steady` lists no stable state, the transient does not settle on
-    such a state: it has locked cells, or a creeping wall layer (case 15: slip 17 eps_slip
-    and ∂u/∂y = −0.18 1/s at the lower plate, a state the transient's lock flag, which asks
-    for |∂u/∂y| < 0.5 1/s on both faces of a cell, does not count as locked)."""
+    """A transient from rest that settles on a forward complete shearing (by its own report:
+    no locked cell, no stuck wall, i.e. both slips above 100 eps_slip) is on one of the stable
+    states `steady` lists (1e-5 in S and in H, or N at constant volume). When `steady` lists
+    no stable state, the transient does not report such a state: it has locked cells or a
+    stuck wall (case 15: slip 17 eps_slip at the lower plate), and a warning says so."""
     preset, over, uL, cell = _random_cases()[case]
     mat = material(preset, **over)
     kw = {"N": cell["N"]} if cell["mode"] == "load" else {"nu_mean": cell["nu_mean"]}
@@ -364,10 +362,10 @@ def test_random_transients_from_rest_land_on_a_listed_stable_branch(case):
     ds = res.dataset
     last = ds.isel(time=-1)
     assert res.status == "steady", res.summary
-    ph = stability.transient_physics(found.family.physics)
-    forward = (float(ds.attrs.get("locked_fraction_final", 0.0)) == 0.0
-               and min(float(last.slip_upper), float(last.slip_lower)) > 100 * ph.eps_slip
-               and float(np.max(last.dudy.values)) < -10 * ph.eps_shear)
+    # the transient's own report of its end state: no locked cell and no stuck wall
+    forward = float(ds.attrs["locked_fraction_final"]) == 0.0 and ds.attrs["stuck_walls"] == "none"
+    if not forward:
+        assert "warning" in ds.attrs  # and it says so
     key = "H" if cell["mode"] == "load" else "N"
     err = min((max(rel(float(last.S), s.S), rel(float(last[key]), s.diag[key])) for s in stable), default=math.inf)
     if forward:

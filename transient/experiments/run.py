@@ -278,6 +278,8 @@ class Run:
                      "wall_time_tracking_s": tracking, "wall_time_output_s": out_wall[0],
                      "t_settled": settled if settled is not None else -1.0,
                      "stop_reason": reason or "none", "steady_checks": steady_tr.evaluations}
+            if last is not None:
+                extra.update(self.eq.final_attrs(last))
             if warnings:
                 extra["warning"] = " | ".join(warnings)
             if hasattr(self.eq, "events"):

@@ -149,6 +149,10 @@ class ShearModel(PDEBase):
         """Restore the extra state from the last record of a file (name → value of
         :meth:`records`' variables at that record)."""
 
+    def final_attrs(self, rec: dict) -> dict:
+        """Attributes of the end state written to the file (``rec``: the last record's variables)."""
+        return {}
+
     def final_warnings(self, rec: dict, settled: bool) -> list[str]:
         """Warnings about the end state of a run (``rec``: the last record's variables)."""
         return []

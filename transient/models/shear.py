@@ -153,6 +153,19 @@ class GranularShearPDE(ShearModel):
             rows.append(r)
         return stack(rows, self.output_variables())
 
+    def stuck_walls(self, rec: dict) -> list[str]:
+        """Walls that do not slide in a record: slip below 100 ε_slip, where the smoothed
+        Coulomb wall law creeps and its width, not the physics, sets the slip (with the exact
+        law such a wall is stuck). Empty without wall slip or with the plate at rest."""
+        if not self.physics.wall_slip or self.physics.eps_slip <= 0 or not float(rec["u_L"]) > 0:
+            return []
+        lim = 100.0 * self.physics.eps_slip
+        return [w for w in ("upper", "lower") if abs(float(rec[f"slip_{w}"])) < lim]
+
+    def final_attrs(self, rec: dict) -> dict:
+        return {"locked_fraction_final": 1.0 - float(rec["M_s"]) / self.M,
+                "stuck_walls": ",".join(self.stuck_walls(rec)) or "none"}
+
     def final_warnings(self, rec: dict, settled: bool) -> list[str]:
         out = []
         locked = 1.0 - float(rec["M_s"]) / self.M  # the series is kept whatever the output switches
@@ -160,6 +173,10 @@ class GranularShearPDE(ShearModel):
             out.append(f"{100 * locked:.0f} % of the cells are locked in the settled state (shear rate below "
                        f"{self.lock_rate:g} 1/s): complete shearing has no steady solution here (below the "
                        f"terminus); a preparation with a locked layer models partial shearing")
+        for w in self.stuck_walls(rec) if settled else []:
+            out.append(f"the {w} plate does not slide in the settled state (slip {float(rec[f'slip_{w}']):.2g} m/s, "
+                       f"below 100 eps_slip, where the smoothed wall law creeps): with the exact law this is a "
+                       f"stuck wall, not a complete-shearing steady state")
         if self.mode == "volume":
             gap = self.H_target - float(rec["H"])
             if gap > 1e-6 * self.H_target:
