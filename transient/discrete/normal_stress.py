@@ -11,57 +11,120 @@ from __future__ import annotations
 
 import math
 
-from ..physics.closures import Nf_s, dNf_s, df1_s, f1_s
+from ..physics.closures import Nf_s
 from ..physics.compiled import jit
 from .layout import (FR, MONSET, NEXP, NU0, NUMIN, RHO, ETA, GRAV, SW_FRICTION)
 
 
 @jit
-def solve_nu(sigma, T, P):
-    """Solids fraction ν from p_c(ν,T) + N_f(ν) = σ (Pa), by safeguarded Newton on z = ln(ν0 − ν)."""
+def balance(nu, z, T, P):
+    """(p_c + N_f, ∂(p_c + N_f)/∂ν) in Pa at ν and z = ln(ν0 − ν), T in m²/s².
+
+    One fused evaluation: the cube root of g0 once, and N_f = Fr e^{−n z} (× the onset
+    factor) without a logarithm, since z already is ln(ν0 − ν); the derivative reuses both.
+    The same formulas as closures.f1_s/df1_s/Nf_s/dNf_s (equal to round-off)."""
     nu0 = P[NU0]
     rho = P[RHO]
     eta = P[ETA]
+    x = (nu / nu0) ** (1.0 / 3.0)
+    g = 1.0 / (1.0 - x)
+    gp = g * g * x / (3.0 * nu)
+    tot = rho * nu * (1.0 + 4.0 * eta * nu * g) * T
+    dtot = rho * (1.0 + 4.0 * eta * (2.0 * nu * g + nu * nu * gp)) * T
     fr = P[FR] if P[SW_FRICTION] > 0.5 else 0.0
-    lsig = math.log(sigma)
+    if fr > 0.0:
+        numin = P[NUMIN]
+        n = P[NEXP]
+        if numin > 0.0:
+            if nu > numin:
+                m = P[MONSET]
+                nf = math.exp(math.log(fr) + m * math.log(nu - numin) - n * z)
+                tot += nf
+                dtot += nf * (n / (nu0 - nu) + m / (nu - numin))
+        else:
+            nf = fr * math.exp(-n * z)
+            tot += nf
+            dtot += nf * n / (nu0 - nu)
+    return tot, dtot
+
+
+@jit
+def _newton_nu(lsig, T, P, z, maxit):
+    """Safeguarded Newton on F(z) = ln(p_c + N_f) − ln σ from z; (z, iterations, converged)."""
+    nu0 = P[NU0]
     zhi = math.log(nu0)  # ν = 0
     zlo = -745.0
-    # initial guess: whichever of the two mechanisms alone gives the denser packing
-    z = zhi - 1e-3
-    if fr > 0.0:
-        zf = (math.log(fr) - lsig) / P[NEXP]  # friction alone
-        if P[NUMIN] > 0.0:
-            zf = min(zf, math.log(nu0 - P[NUMIN]) - 1e-6)
-        z = min(max(zf, zlo + 1.0), zhi - 1e-12)
-    for it in range(200):
-        nu = nu0 - math.exp(z)
+    for it in range(maxit):
+        ez = math.exp(z)
+        nu = nu0 - ez
         if nu <= 0.0:
             nu = 1e-300
-        pc = rho * f1_s(nu, eta, nu0) * T
-        nf = Nf_s(nu, fr, P[NEXP], nu0, P[NUMIN], P[MONSET])
-        tot = pc + nf
+        tot, dtot = balance(nu, z, T, P)
         F = math.log(tot) - lsig if tot > 0.0 else -1e300
         if F > 0.0:
             zlo = z  # too dense: true z is larger
         else:
             zhi = z
-        dtot = (rho * df1_s(nu, eta, nu0) * T + dNf_s(nu, fr, P[NEXP], nu0, P[NUMIN], P[MONSET]))
-        dF = -dtot * math.exp(z) / tot if tot > 0.0 else 0.0
+        dF = -dtot * ez / tot if tot > 0.0 else 0.0
         znew = z - F / dF if dF < 0.0 else 0.5 * (zlo + zhi)
         if not (zlo < znew < zhi):
             znew = 0.5 * (zlo + zhi)
         if abs(znew - z) < 1e-14 * (1.0 + abs(z)):
-            z = znew
-            break
+            return znew, it + 1, True
         z = znew
-    return nu0 - math.exp(z)
+    return z, maxit, False
+
+
+@jit
+def _cold_start(lsig, P):
+    """Start of the cold solve: whichever of the two mechanisms alone gives the denser packing."""
+    nu0 = P[NU0]
+    fr = P[FR] if P[SW_FRICTION] > 0.5 else 0.0
+    zhi = math.log(nu0)
+    z = zhi - 1e-3
+    if fr > 0.0:
+        zf = (math.log(fr) - lsig) / P[NEXP]  # friction alone
+        if P[NUMIN] > 0.0:
+            zf = min(zf, math.log(nu0 - P[NUMIN]) - 1e-6)
+        z = min(max(zf, -744.0), zhi - 1e-12)
+    return z
+
+
+@jit
+def solve_nu_count(sigma, T, P, nu_guess):
+    """(ν, Newton iterations) of the balance p_c(ν,T) + N_f(ν) = σ (Pa); see :func:`solve_nu_warm`."""
+    lsig = math.log(sigma)
+    nu0 = P[NU0]
+    if 0.0 < nu_guess < nu0:
+        z, its, conv = _newton_nu(lsig, T, P, math.log(nu0 - nu_guess), 8)
+        if conv:
+            return nu0 - math.exp(z), its
+    else:
+        its = 0
+    z, its2, conv = _newton_nu(lsig, T, P, _cold_start(lsig, P), 200)
+    return nu0 - math.exp(z), its + its2
+
+
+@jit
+def solve_nu(sigma, T, P):
+    """Solids fraction ν from p_c(ν,T) + N_f(ν) = σ (Pa), by safeguarded Newton on z = ln(ν0 − ν)."""
+    return solve_nu_count(sigma, T, P, -1.0)[0]
+
+
+@jit
+def solve_nu_warm(sigma, T, P, nu_guess):
+    """ν as :func:`solve_nu`, with Newton started from ``nu_guess`` (a previous solution;
+    ignored outside (0, ν0)). The balance has one root and the iteration stops only when the
+    Newton step is below 1e-14 in ln(ν0 − ν), where it converges quadratically, so the
+    answer is the cold one to round-off; a warm start that has not converged in 8 steps
+    is abandoned for the cold start."""
+    return solve_nu_count(sigma, T, P, nu_guess)[0]
 
 
 @jit
 def dsigma_dnu(nu, T, P):
     """∂(p_c + N_f)/∂ν at fixed T, Pa."""
-    fr = P[FR] if P[SW_FRICTION] > 0.5 else 0.0
-    return P[RHO] * df1_s(nu, P[ETA], P[NU0]) * T + dNf_s(nu, fr, P[NEXP], P[NU0], P[NUMIN], P[MONSET])
+    return balance(nu, math.log(P[NU0] - nu), T, P)[1]
 
 
 @jit
@@ -76,7 +139,8 @@ def frictional_stress(nu, P):
 def load_for_height(T, dm, s, P, H_target, nu):
     """(ln N, ok): the load N (Pa) at which cells of mass dm (kg/m²) and temperatures T
     (m²/s²) fill the height H_target (m), H = Σ Δm/(ρ_p ν_j), ν_j from the balance at
-    σ_j = N + g (j + ½) Δm; ν_j are left in ``nu``. Newton on ln N from s inside a
+    σ_j = N + g (j + ½) Δm; ν_j are left in ``nu`` (whose values on entry start the ν
+    solves, :func:`solve_nu_warm`). Newton on ln N from s inside a
     bisection bracket ln N ∈ (−50, 50) (H falls strictly with N); ok is False if it did
     not converge in 100 steps.
 
@@ -93,7 +157,7 @@ def load_for_height(T, dm, s, P, H_target, nu):
         H = 0.0
         dH = 0.0
         for j in range(K):
-            nj = solve_nu(N + g * (j + 0.5) * dm, T[j], P)
+            nj = solve_nu_warm(N + g * (j + 0.5) * dm, T[j], P, nu[j])
             nu[j] = nj
             H += dm / (rho * nj)
             dH -= dm / (rho * nj * nj) * N / dsigma_dnu(nj, T[j], P)

@@ -44,7 +44,7 @@ import math
 
 import numpy as np
 
-from ..physics.closures import f1_s, f2_s, f3_s, f4_s
+from ..physics.closures import f1_s, transport_s
 from ..physics.compiled import jit
 from .coulomb import sgn
 from .layout import *  # noqa: F401,F403  (the index names are part of this module's interface)
@@ -52,7 +52,7 @@ from .layout import (ALPHA, DIAM, EPS_G, ETA, GRAV, H_TARGET, MODE_VOLUME, N_LAS
                      R_DISS, R_GAMMA, R_HEAT, R_NF, R_NU, R_PC, R_Q, R_SCAL, R_T, R_TAU, R_TAUF, R_Y, RHO,
                      S_DB, S_DT, S_FAIL, S_H, S_N, S_NDOT, S_NUWB, S_NUWT, S_TWB, S_TWT, S_UWB, S_UWT, S_WB,
                      S_WT, SINPHI, SW_COMPRESSION, SW_GRADNU, TFLOOR)
-from .normal_stress import dsigma_dnu, frictional_stress, load_for_height, solve_nu
+from .normal_stress import dsigma_dnu, frictional_stress, load_for_height, solve_nu_warm
 from .sources import cell_dissipation, cell_work, dissipation_per_mass
 from .walls import (NWALL, W_DISS, W_DUDY, W_NU, W_Q, W_SLIPWORK, W_TAU, W_TAUF, W_WORK,
                     wall_solve)
@@ -129,8 +129,10 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         P[N_LAST] = N
         if not conv:
             ok = False
+    # ν from the balance, each solve started from this work array's previous ν (the last
+    # evaluation's, which most evaluations are near; same root to round-off)
     for j in range(K):
-        nu[j] = solve_nu(N + g * (j + 0.5) * dm, T[j], P)
+        nu[j] = solve_nu_warm(N + g * (j + 0.5) * dm, T[j], P, nu[j])
     tau = D[R_TAU]
     q = D[R_Q]
     heat = D[R_HEAT]
@@ -146,12 +148,13 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         sT = math.sqrt(Tfc + Tf)
         gm = (u[a] - u[b]) / dy
         gam[f] = gm
-        mu = rho * d * sT * f2_s(nfc, eta, alpha, nu0)
+        f2, f3, f4 = transport_s(nfc, eta, alpha, nu0)
+        mu = rho * d * sT * f2
         D[R_TAUF, f] = frictional_stress(nfc, P) * sinphi * sgn(gm, P[EPS_G], -1.0)
         tau[f] = mu * gm + D[R_TAUF, f]
-        qq = -rho * d * sT * f3_s(nfc, eta, nu0) * (T[a] - T[b]) / dy
+        qq = -rho * d * sT * f3 * (T[a] - T[b]) / dy
         if P[SW_GRADNU] > 0.5:
-            qq -= rho * d * Tfc * sT * f4_s(nfc, eta, nu0) * (nu[a] - nu[b]) / dy
+            qq -= rho * d * Tfc * sT * f4 * (nu[a] - nu[b]) / dy
         q[f] = qq
         pf[f] = mu * gm * gm
     # walls
@@ -159,6 +162,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     ediss = np.empty(2)
     c1 = np.empty(3)
     c2 = np.empty(3)
+    guess = np.empty(3)
     S = D[R_SCAL]
     for top in (True, False):
         if top:
@@ -173,7 +177,12 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         c2[2] = nu[i2]
         y1 = 0.5 * dm / (rho * nu[i1])
         y2 = y1 + 0.5 * dm / rho * (1.0 / nu[i1] + 1.0 / nu[i2])
-        uw, Tw, wok = wall_solve(top, U, sig, c1, c2, y1, y2, P, res)
+        # the wall solve starts from this work array's previous wall values
+        if top:
+            guess[0], guess[1], guess[2] = S[S_UWT], S[S_TWT], S[S_NUWT]
+        else:
+            guess[0], guess[1], guess[2] = S[S_UWB], S[S_TWB], S[S_NUWB]
+        uw, Tw, wok = wall_solve(top, U, sig, c1, c2, y1, y2, P, res, guess)
         ok = ok and wok
         fidx = 0 if top else K
         tau[fidx] = res[W_TAU]
@@ -192,6 +201,8 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         heat[j] = cell_work(j, K, pf, gam, nu, T, dm, P)
         ecell[j] = dissipation_per_mass(nu[j], T[j], P)
     # cell balances
+    dsig = np.empty(K)  # ∂σ/∂ν per cell (Pa)
+    fr1c = np.empty(K)  # ρ_p f1 per cell (kg/m³): p_c = ρ_p f1 T
     H = 0.0
     wsum = 0.0
     asum = 0.0
@@ -203,12 +214,15 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         diss = dm * cell_dissipation(j, K, ecell, ediss, P)
         D[R_DISS, j] = diss
         E = q[j + 1] - q[j] + heat[j] - diss
-        pc = rho * f1_s(nj, eta, nu0) * Tj
+        fr1 = rho * f1_s(nj, eta, nu0)
+        pc = fr1 * Tj
         D[R_PC, j] = pc
         D[R_NF, j] = frictional_stress(nj, P)
         signu = dsigma_dnu(nj, Tj, P)
+        dsig[j] = signu
+        fr1c[j] = fr1
         c = pc / (rho * nj * nj * signu) if P[SW_COMPRESSION] > 0.5 else 0.0
-        den = 1.5 + c * rho * f1_s(nj, eta, nu0)
+        den = 1.5 + c * fr1
         # Tdot = a + b Ndot; in volume mode Ndot follows from dH/dt = 0
         a_j = E / dm / den
         b_j = c / den
@@ -216,7 +230,6 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         D[R_COMP, j] = b_j  # provisional storage of b_j
         H += dm / (rho * nj)
         wj = 1.0 / (nj * nj * signu)
-        fr1 = rho * f1_s(nj, eta, nu0)
         wsum += wj * (1.0 - fr1 * b_j)
         asum += wj * fr1 * a_j
     if P[MODE_VOLUME] > 0.5:
@@ -225,8 +238,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         b_j = D[R_COMP, j]
         Tdot = dw[j] + b_j * Ndot
         nj = nu[j]
-        signu = dsigma_dnu(nj, T[j], P)
-        nudot = (Ndot - rho * f1_s(nj, eta, nu0) * Tdot) / signu
+        nudot = (Ndot - fr1c[j] * Tdot) / dsig[j]
         D[R_COMP, j] = dm * D[R_PC, j] * nudot / (rho * nj * nj) if P[SW_COMPRESSION] > 0.5 else 0.0
         dw[j] = Tdot / T[j]
     if Mdot != 0.0:

@@ -31,7 +31,7 @@ from ..physics.compiled import jit
 from .coulomb import sgn, sgn_wall
 from .layout import (ALPHA, DIAM, EPS_G, EPS_U, ETA, EW_B, EW_T, NU0, PHIP_B, PHIP_T, RHO, SINPHI,
                      SW_GRADNU, SW_SLIP, SW_WALLENERGY, TAND_B, TAND_T, TFLOOR)
-from .normal_stress import frictional_stress, solve_nu
+from .normal_stress import frictional_stress, solve_nu_warm
 
 # slots of the wall result array
 (W_R_SHEAR, W_R_ENERGY, W_TAU, W_Q, W_NU, W_WORK, W_DISS, W_SLIPWORK, W_DUDY, W_SCALE_SHEAR,
@@ -46,14 +46,16 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out, lin):
     """Residuals of the two wall conditions and the wall quantities; see module docstring.
 
     lin: use the first-order two-point wall gradient instead of the quadratic one (the
-    fallback of ``wall_solve`` when the quadratic leaves the conditions without a root)."""
+    fallback of ``wall_solve`` when the quadratic leaves the conditions without a root).
+    out[W_NU] on entry starts the solve of ν_w (a previous ν_w; any value outside (0, ν0)
+    starts it cold), so that the iterations below re-solve ν_w from its last value."""
     rho = P[RHO]
     d = P[DIAM]
     eta = P[ETA]
     nu0 = P[NU0]
     Tw = math.exp(lw)
     sT = math.sqrt(Tw + P[TFLOOR])
-    nuw = solve_nu(sig, Tw, P)
+    nuw = solve_nu_warm(sig, Tw, P, out[W_NU])
     if lin:
         c0 = -1.0 / y1
         c1 = 1.0 / y1
@@ -181,6 +183,7 @@ def _solve_u(lw, top, U, sig, f1v, f2v, y1, y2, P, r, uscale, lin):
 def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale, lin):
     """Robust fallback: nested one-dimensional bracketed solves, u_w inside ln T_w."""
     r = np.empty(NWALL)
+    r[W_NU] = res[W_NU]
     l0 = math.log(max(f1v[1], 1e-300))
     a = l0 - 1.0
     b = l0 + 1.0
@@ -223,28 +226,26 @@ def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale, lin):
 
 
 @jit
-def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
-    """Solve the wall conditions for (u_w, ln T_w); fills ``res`` (see _wall_residual) and
-    returns (u_w, T_w, ok). A 2×2 Newton iteration first; where it fails (a nearly
-    discontinuous smoothed Coulomb law, a sudden jump of the wall speed) nested bracketed
-    one-dimensional solves, which always converge because both residuals are monotone."""
-    uw = f1v[0]
-    lw = math.log(max(f1v[1], 1e-300))
-    if P[SW_SLIP] < 0.5:
-        uw = U
+def _wall_newton(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, uscale, nuw):
+    """2×2 Newton iteration from (u_w, ln T_w) with a difference Jacobian; (u_w, ln T_w, ok,
+    iterations). ``res`` is filled at the result; nuw starts the ν_w solves."""
     r = np.empty(NWALL)
     rp = np.empty(NWALL)
+    r[W_NU] = nuw
     ok = False
-    uscale = max(abs(U), abs(f1v[0]), abs(f2v[0]), 1e-9)
+    its = 0
     for it in range(30):
+        its = it + 1
         _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, False)
         # Jacobian by differences: the residuals are smooth in (u_w, ln T_w)
         hl = 1e-7
+        rp[W_NU] = r[W_NU]
         _wall_residual(uw, lw + hl, top, U, sig, f1v, f2v, y1, y2, P, rp, False)
         j12 = (rp[W_R_SHEAR] - r[W_R_SHEAR]) / hl
         j22 = (rp[W_R_ENERGY] - r[W_R_ENERGY]) / hl
         if P[SW_SLIP] > 0.5:
             hu = 1e-7 * uscale
+            rp[W_NU] = r[W_NU]
             _wall_residual(uw + hu, lw, top, U, sig, f1v, f2v, y1, y2, P, rp, False)
             j11 = (rp[W_R_SHEAR] - r[W_R_SHEAR]) / hu
             j21 = (rp[W_R_ENERGY] - r[W_R_ENERGY]) / hu
@@ -269,11 +270,41 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res):
         if abs(dl) < 1e-13 and abs(du) < 1e-13 * uscale:
             ok = True
             break
+    res[W_NU] = r[W_NU]
     _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, False)
     if not ok:
         # converged to round-off even if the step test could not resolve it
         ok = abs(res[W_R_SHEAR]) <= 1e-10 * res[W_SCALE_SHEAR] and abs(res[W_R_ENERGY]) <= 1e-10 * res[W_SCALE_ENERGY]
-    if ok and math.isfinite(uw) and math.isfinite(lw):
+    ok = ok and math.isfinite(uw) and math.isfinite(lw)
+    return uw, lw, ok, its
+
+
+@jit
+def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res, guess):
+    """Solve the wall conditions for (u_w, ln T_w); fills ``res`` (see _wall_residual) and
+    returns (u_w, T_w, ok). A 2×2 Newton iteration first; where it fails (a nearly
+    discontinuous smoothed Coulomb law, a sudden jump of the wall speed) nested bracketed
+    one-dimensional solves, which always converge because both residuals are monotone.
+
+    guess: (u_w, T_w, ν_w) of a previous solve (m/s, m²/s², −): Newton starts there when
+    T_w > 0 (most evaluations are near the previous one), otherwise from the nearest cell.
+    The conditions have one root and Newton stops on a step below 1e-13, so a warm start
+    changes the answer only at round-off; if the warm Newton fails, the cold one is tried
+    before the bracketed solves, so which fallback answers does not depend on the guess."""
+    uw = f1v[0]
+    lw = math.log(max(f1v[1], 1e-300))
+    if P[SW_SLIP] < 0.5:
+        uw = U
+    uscale = max(abs(U), abs(f1v[0]), abs(f2v[0]), 1e-9)
+    ok = False
+    if guess[1] > 0.0 and math.isfinite(guess[0]) and math.isfinite(guess[1]):
+        u0 = guess[0] if P[SW_SLIP] > 0.5 else U
+        uw1, lw1, ok, its = _wall_newton(u0, math.log(guess[1]), top, U, sig, f1v, f2v, y1, y2, P, res, uscale,
+                                         guess[2])
+        if ok:
+            return uw1, math.exp(lw1), True
+    uw, lw, ok, its = _wall_newton(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, uscale, guess[2])
+    if ok:
         return uw, math.exp(lw), True
     uw, Tw, ok = _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale, False)
     if ok:

@@ -144,6 +144,25 @@ def df5_s(nu, eta, nu0):
 
 
 @jit
+def transport_s(nu, eta, alpha, nu0):
+    """(f2, f3, f4) at ν in one evaluation: g0 and dg0/dν (one cube root) shared by the
+    three; the same formulas as f2_s, f3_s, f4_s (equal to round-off). For the face
+    coefficients of the operator, where all three are needed at the same ν."""
+    x = (nu / nu0) ** (1.0 / 3.0)
+    g = 1.0 / (1.0 - x)
+    gp = g * g * x / (3.0 * nu)
+    k2 = (2.0 + alpha) * 5.0 * SQRT_PI / (288.0 * eta * (2.0 - eta))
+    f2 = (k2 * (1.0 / g + 1.6 * eta * nu) * (1.0 + 1.6 * eta * (3.0 * eta - 2.0) * nu * g)
+          + (2.0 + alpha) * 8.0 * eta * nu * nu * g / (15.0 * SQRT_PI))
+    k3 = 25.0 * SQRT_PI / (16.0 * eta * (41.0 - 33.0 * eta))
+    c = 64.0 / (25.0 * math.pi) * (41.0 - 33.0 * eta) * eta * eta
+    f3 = k3 * ((1.0 / g + 2.4 * eta * nu) * (1.0 + 2.4 * eta * eta * (4.0 * eta - 3.0) * nu * g) + c * nu * nu * g)
+    e4 = 2.4 * eta * (2.0 * eta - 1.0) * (eta - 1.0)
+    f4 = k3 * (1.0 / (nu * g) + 2.4 * eta) * e4 * (2.0 * nu * g + nu * nu * gp)
+    return f2, f3, f4
+
+
+@jit
 def Nf_s(nu, Fr, n, nu0, nu_min, m_onset):
     """Frictional normal stress N_f (Pa), evaluated in logs so n = 40…80 neither under- nor overflows."""
     if Fr <= 0.0:
