@@ -181,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("-o", "--output", help="netCDF output file, must end in .nc (default outputs/<scene>.nc)")
     q.add_argument("--set", action="append", metavar="SECTION.NAME=VALUE",
                    help="override a scene entry (a bare NAME sets a material parameter); repeatable")
-    q.add_argument("--solver", choices=["bdf", "radau", "explicit"], help="time integrator")
+    q.add_argument("--solver", choices=["bdf", "radau", "cvode", "explicit"], help="time integrator")
     q.add_argument("--points", type=int, help="number of cells (run.points, at most 2048)")
     q.add_argument("--restart", metavar="OUT.nc", help="continue the run stored in this file (or its .part checkpoint)")
     q.add_argument("--no-progress", action="store_true", help="no progress line")

@@ -42,6 +42,8 @@ from ..solve.trackers import ProgressTracker, RecordTracker, SteadyStateTracker
 SOLVERS = {
     "bdf": ("transient-bdf", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"]}),
     "radau": ("transient-radau", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"]}),
+    "cvode": ("transient-cvode", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"],
+                                            "max_order": 2}),
     "explicit": ("runge-kutta", lambda r: {"adaptive": True, "tolerance": r["rtol"], "backend": "numba"}),
 }
 
@@ -134,7 +136,7 @@ class Run:
         self.eq = make_model(scene)
         if run["solver"] == "explicit" and self.eq.n_extra:
             raise ParameterError("parameter 'run.solver' = 'explicit' cannot integrate a locked layer (its mass is "
-                                 "an extra unknown); use 'bdf' or 'radau'")
+                                 "an extra unknown); use 'bdf', 'radau' or 'cvode'")
         self.grid = self.eq.grid(self.K)
         self.t0 = 0.0
         if old is not None:

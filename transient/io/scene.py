@@ -18,7 +18,7 @@
                  yield_time (s, 0.01), seed (fraction of M_T, 2e-3): interface law of partial shearing
                  source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
     [run]        until = "steady" | time in s;  t_max = cap in s when until = "steady" (60);
-                 points = cells (64, 3 … 2048);  solver = "bdf" | "radau" | "explicit";
+                 points = cells (64, 3 … 2048);  solver = "bdf" | "radau" | "cvode" | "explicit";
                  rtol (1e-6), atol_u (m/s, 1e-8), atol_lnT (1e-6);
                  steady_tol (1e-7), steady_window (s, 0.5);
                  wall_limit = wall-time limit in s (none by default): the run then stops as
@@ -96,7 +96,7 @@ INTEGER = {("initial", "bins"), ("run", "points")}
 BOOLEAN = {("output", "profiles"), ("output", "budgets")}
 
 DEFAULT_SCENE = Path(__file__).resolve().parents[1] / "scenes" / "default.toml"
-SOLVERS = ("bdf", "radau", "explicit")
+SOLVERS = ("bdf", "radau", "cvode", "explicit")
 
 
 def _range_text(lo, hi, lo_in, hi_in, unit) -> str:

@@ -1,12 +1,31 @@
-"""Genuinely implicit, adaptive time stepping for :class:`~transient.pde.GranularShearPDE` as a py-pde solver.
+"""Adaptive implicit time stepping as py-pde solvers, for any py-pde PDE.
 
-:class:`BDFSolver` wraps scipy's variable-order BDF (or Radau IIA) stepper, with a
-Newton iteration on the block-tridiagonal Jacobian of the operator (sparse LU). The
-stepper is created once and kept alive across tracker intervals: a tracker time is served
-by the stepper's dense output, so trackers never shorten or reset the steps. At kinks of
-u_L(t) or N(t) the stepper is restarted, so a kink costs no order of accuracy.
+Three solvers, registered with py-pde when ``transient`` is imported (names prefixed so
+that they cannot collide with py-pde's own):
 
-Names registered with py-pde: ``"bdf"`` (default) and ``"radau"``.
+* ``"transient-bdf"`` (:class:`BDFSolver`): scipy's variable-order BDF (orders 1–5);
+* ``"transient-radau"`` (:class:`RadauSolver`): scipy's Radau IIA (order 5);
+* ``"transient-cvode"`` (:class:`CVODESolver`): SUNDIALS CVODE (BDF orders 1–5, compiled
+  Newton iteration and banded/dense/sparse direct linear solves) through scikit-sundae,
+  an optional dependency (``pip install transient[cvode]``).
+
+What they accept: a model of this package (a PDE with ``ode_functions``, its analytic
+block Jacobian, its extra unknowns and its post-step hook; :mod:`transient.models.base`),
+or any other deterministic, real-valued :class:`pde.PDEBase` that py-pde can compile: its
+rate then comes from py-pde (``make_pde_rhs``) and its Jacobian from coloured finite
+differences on the grid's stencil (:mod:`transient.solve.problem`). A stochastic or complex
+PDE is refused at set-up with the reason.
+
+The stepper is created once and kept alive across tracker intervals: a tracker time is served
+by the stepper's dense output, so trackers never shorten or reset the steps. At kinks of the
+driving (``pde.breakpoints()``) and when the post-step hook asks for it
+(``post_step_data["restart"]``) the stepper is restarted, so a kink costs no order of
+accuracy. A stop request (:mod:`transient.solve.stop`) is honoured after the accepted step
+during which it arrived: the state of that step is written and ``info["t_stopped"]`` set.
+
+Statistics in ``info``: steps, rejected_steps, newton_failures, njev (Jacobians), nlu (LU
+factorisations), nfev (right-hand sides, without those of difference Jacobians),
+failed_evaluations (rates that came back NaN), restarts, wall_time_steps (s).
 """
 
 from __future__ import annotations
@@ -19,6 +38,9 @@ from pde.solvers.base import SolverBase
 from scipy.integrate import BDF, Radau
 
 from . import stop
+from .problem import Problem, UnsupportedPDE, generic_problem, model_problem
+
+__all__ = ["BDFSolver", "RadauSolver", "CVODESolver", "SolverFailure", "UnsupportedPDE"]
 
 # Rejected steps and Newton failures: scipy's BDF and Radau retry a step inside step()
 # without reporting it, so the inner Newton solve of each module is wrapped by a counter.
@@ -60,162 +82,392 @@ class SolverFailure(RuntimeError):
     """Time integration could not continue; the message names the failing quantity and time."""
 
 
+class _Integrator:
+    """One running integration of a :class:`Problem` (interface of the two back ends)."""
+
+    t: float
+    y: np.ndarray
+    step_size: float
+
+    def step(self, toward: float) -> str | None:
+        """One accepted step in the direction of ``toward`` (s), which it may pass (or a
+        failure: ``failed`` True); returns a message."""
+        raise NotImplementedError
+
+    def at(self, t: float) -> np.ndarray:
+        """The solution at t within the last step (dense output)."""
+        raise NotImplementedError
+
+    failed = False
+    reached_bound = False
+
+
+class _ScipyIntegrator(_Integrator):
+    """scipy's BDF/Radau, with the Newton counters above."""
+
+    def __init__(self, cls, fun, jac, t, y, t_bound, rtol, atol, max_step, first_step, info, method):
+        self.jac_times = []
+        self.info = info
+        self.method = method
+
+        def jac_counted(t, y):
+            self.jac_times.append(t)
+            info["njev"] += 1
+            return jac(t, y)
+
+        kw = {"first_step": first_step} if first_step else {}
+        self.ode = cls(fun, t, y, t_bound, rtol=rtol, atol=atol, jac=jac_counted, max_step=max_step,
+                       vectorized=False, **kw)
+        self._nlu = 0
+
+    t = property(lambda s: s.ode.t)
+    y = property(lambda s: s.ode.y)
+    step_size = property(lambda s: s.ode.step_size)
+    failed = property(lambda s: s.ode.status == "failed")
+    reached_bound = property(lambda s: s.ode.status == "finished")
+
+    def step(self, toward):
+        ode, info = self.ode, self.info
+        n_conv, n_fail = _NEWTON["converged"], _NEWTON["failed"]
+        t_before = ode.t
+        self.jac_times.clear()
+        msg = ode.step()
+        if _COUNTING:
+            conv = _NEWTON["converged"] - n_conv
+            fail = _NEWTON["failed"] - n_fail
+            accepted = 1 if ode.t != t_before else 0
+            # Radau also re-evaluates J at the new point after accepting a step;
+            # only the evaluations after a Newton failure are refreshes
+            refresh = sum(1 for tj in self.jac_times if tj != ode.t or self.method == "BDF")
+            info["newton_failures"] += fail
+            info["rejected_steps"] += max(conv - accepted, 0) + max(fail - refresh, 0)
+        info["nlu"] += getattr(ode, "nlu", 0) - self._nlu
+        self._nlu = getattr(ode, "nlu", 0)
+        return msg
+
+    def at(self, t):
+        return self.ode.dense_output()(t)
+
+
+class _CVODEIntegrator(_Integrator):
+    """SUNDIALS CVODE (BDF, modified Newton) through scikit-sundae, one internal step per
+    call (``onestep``) and CVODE's own interpolation for dense output.
+
+    Unknowns are interleaved cell by cell (all fields of cell 0, then of cell 1, …, then the
+    extra unknowns), which makes a nearest-neighbour Jacobian banded; the linear solver is
+    banded when the bandwidth is small, else sparse (SuperLU_MT) when a pattern is known,
+    else dense.
+
+    scikit-sundae exposes only CVODE's counts of right-hand sides and Jacobians, so steps,
+    rejections and Newton failures are read from the calls CVODE makes: within one internal
+    step, every trial time that is abandoned for a smaller step is a rejected step (an error
+    test or a Newton convergence failure that shrank the step), and a Jacobian evaluated
+    after the Newton iteration of a trial has begun is a Newton failure recovered by a fresh
+    Jacobian at the same step. nlu (CVODE's matrix set-ups) is not exposed: −1."""
+
+    def __init__(self, problem: Problem, fun, jac, t, y, t_bound, rtol, atol, max_step, first_step, info, plan,
+                 max_order=5):
+        from sksundae.cvode import CVODE
+
+        self.info = info
+        self.perm, self.inv, linsolver, band, self.jac_kind, self.jmap, pattern = plan
+        perm, inv = self.perm, self.inv
+        self.events = []  # ("f" | "j", t) of the current internal step
+        events = self.events
+
+        def rhsfn(t, yc, ypc):
+            events.append(("f", t))
+            ypc[:] = fun(t, yc[inv])[perm]
+
+        def jacfn(t, yc, ypc, JJ):
+            events.append(("j", t))
+            J = jac(t, yc[inv])
+            if self.jac_kind == "sparse":
+                JJ[:] = J.data[self.jmap]
+            elif hasattr(J, "toarray"):
+                JJ[:, :] = J[perm][:, perm].toarray()
+            else:
+                JJ[:, :] = np.asarray(J)[np.ix_(perm, perm)]
+
+        opts = dict(method="BDF", rtol=rtol, atol=np.asarray(atol)[perm], linsolver=linsolver, jacfn=jacfn,
+                    max_num_steps=100000, max_step=0.0 if not math.isfinite(max_step) else max_step,
+                    first_step=float(first_step or 0.0), max_order=max_order, **CVODE_OPTIONS)
+        if linsolver == "band":
+            opts.update(lband=band, uband=band)
+        elif linsolver == "sparse":
+            opts["sparsity"] = pattern
+        self.solver = CVODE(rhsfn, **opts)
+        self.solver.init_step(t, np.asarray(y, float)[perm])
+        self.t = float(t)
+        self.y = np.asarray(y, float).copy()
+        self.t_bound = t_bound
+        self.step_size = 0.0
+        self._first = True
+        self._status = 0
+
+    @property
+    def failed(self):
+        return self._status < 0
+
+    @property
+    def reached_bound(self):
+        return math.isfinite(self.t_bound) and self.t >= self.t_bound
+
+    def step(self, toward):
+        self.events.clear()
+        t_old = self.t
+        tstop = self.t_bound if math.isfinite(self.t_bound) else None
+        res = self.solver.step(min(toward, tstop) if tstop is not None else toward, method="onestep", tstop=tstop)
+        self._status = int(res.status)
+        if not res.success:
+            return res.message
+        self.t = float(res.t)
+        self.y = res.y[self.inv]
+        self.step_size = self.t - t_old
+        info = self.info
+        info["njev"] += sum(1 for k, _ in self.events if k == "j")
+        if not self._first:
+            # trial times in order of first appearance; the last is the accepted one
+            trials, seen_f = [], {}
+            for kind, tt in self.events:
+                if not trials or trials[-1] != tt:
+                    trials.append(tt)
+                if kind == "f":
+                    seen_f[tt] = seen_f.get(tt, 0) + 1
+                elif seen_f.get(tt, 0) >= 2:
+                    info["newton_failures"] += 1
+            info["rejected_steps"] += max(len(trials) - 1, 0)
+        self._first = False
+        return res.message
+
+    def at(self, t):
+        res = self.solver.step(t, method="normal")
+        if not res.success:  # pragma: no cover - t is inside the last step
+            raise SolverFailure(f"CVODE could not interpolate to t = {t:.6g} s: {res.message}")
+        return res.y[self.inv]
+
+
+#: further options of scikit-sundae's CVODE (see its documentation)
+CVODE_OPTIONS: dict = {}
+
+
+def _cvode_plan(problem: Problem):
+    """(perm, inv, linear solver, bandwidth, Jacobian kind, data map) for CVODE: the
+    interleaving permutation and the cheapest direct solver for the pattern."""
+    import scipy.sparse as sp
+
+    nf, nc, ne = problem.nfields, problem.ncells, problem.n_extra
+    n = nf * nc + ne
+    perm = np.concatenate([np.arange(nf * nc).reshape(nf, nc).T.ravel(), nf * nc + np.arange(ne)]).astype(int)
+    inv = np.empty_like(perm)
+    inv[perm] = np.arange(n)
+    if problem.sparsity is None:
+        return perm, inv, "dense", 0, "dense", None, None
+    P = sp.csc_matrix(problem.sparsity)[perm][:, perm].tocoo()
+    band = int(np.max(np.abs(P.row - P.col))) if P.nnz else 0
+    if band <= 12 or n <= 200:
+        return perm, inv, "band", band, "band", None, None
+    # sparse: map the data of the field-ordered pattern onto the permuted pattern
+    Q = sp.csc_matrix(problem.sparsity)
+    Q.sort_indices()
+    tag = sp.csc_matrix((np.arange(1, Q.nnz + 1, dtype=float), Q.indices, Q.indptr), shape=Q.shape)
+    Tp = tag[perm][:, perm].tocsc()
+    Tp.sort_indices()
+    jmap = Tp.data.astype(int) - 1
+    pattern = sp.csc_matrix((np.ones(Tp.nnz), Tp.indices, Tp.indptr), shape=Tp.shape)
+    return perm, inv, "sparse", 0, "sparse", jmap, pattern
+
+
 class BDFSolver(SolverBase):
-    """Adaptive implicit solver (scipy BDF/Radau, analytic sparsity, persistent across trackers)."""
+    """Adaptive implicit solver (scipy's BDF, sparse Jacobian, persistent across trackers).
+
+    Accepts this package's models (analytic block Jacobian) and any deterministic,
+    real-valued py-pde PDE that py-pde can compile (its compiled rate, a coloured
+    finite-difference Jacobian on the stencil of its grid). Needs nothing beyond scipy.
+    """
 
     name = "transient-bdf"
     method = "BDF"
 
     def __init__(self, pde, *, rtol: float = 1e-6, atol_u: float = 1e-8, atol_lnT: float = 1e-6,
-                 max_step: float = math.inf, first_step: float | None = None, backend: str = "numpy"):
+                 atol: float = 1e-8, max_step: float = math.inf, first_step: float | None = None,
+                 backend: str = "auto"):
         """
         Args:
-            pde: the :class:`~transient.pde.GranularShearPDE`
+            pde: a model of this package, or any py-pde PDE (see class docstring)
             rtol: relative tolerance of the local error
-            atol_u: absolute tolerance on u, m/s
-            atol_lnT: absolute tolerance on ln T (a relative tolerance on T)
+            atol_u: absolute tolerance on u, m/s (models of this package)
+            atol_lnT: absolute tolerance on ln T (a relative tolerance on T; models)
+            atol: absolute tolerance of every unknown of any other PDE (its units)
             max_step: largest step, s
-            first_step: first step, s (default: scipy's estimate)
+            first_step: first step, s (default: the stepper's own estimate)
+            backend: py-pde backend compiling the rate of a PDE that is not a model
+                ("auto": numba where possible)
         """
         super().__init__(pde, backend=backend)
         self.rtol = rtol
         self.atol_u = atol_u
         self.atol_lnT = atol_lnT
+        self.atol = atol
         self.max_step = max_step
         self.first_step = first_step
         self._ode = None
 
     # ------------------------------------------------------------------------------
+    def _problem(self, state) -> Problem:
+        if hasattr(self.pde, "ode_functions"):
+            if isinstance(self._backend, str) and self._backend == "auto":
+                self._backend = "numpy"  # the model's post-step hook is plain Python
+            return model_problem(self.pde, state, (self.atol_u, self.atol_lnT))
+        self._select_backend(state)
+        return generic_problem(self.pde, state, self.backend, self.atol)
+
+    def _integrator(self, problem, fun, jac, t, y, t_bound, first):
+        cls = BDF if self.method == "BDF" else Radau
+        return _ScipyIntegrator(cls, fun, jac, t, y, t_bound, self.rtol, problem.atol, self.max_step, first,
+                                self.info, self.method)
+
     def make_stepper(self, state, dt=None):
-        """Stepping function advancing ``state`` from t_start to t_end (s); see class docstring."""
+        """Stepping function advancing ``state`` from t_start to t_end (s); see module docstring."""
+        problem = self._problem(state)
         shape = state.data.shape
-        K = shape[1]
         self.info.update(dt=None, steps=0, nfev=0, njev=0, nlu=0, restarts=0, failed_evaluations=0,
-                         rejected_steps=0 if _COUNTING else -1, newton_failures=0 if _COUNTING else -1,
+                         rejected_steps=0 if (_COUNTING or self.method == "CVODE") else -1,
+                         newton_failures=0 if (_COUNTING or self.method == "CVODE") else -1,
                          stochastic=False, method=self.method, rtol=self.rtol, atol_u=self.atol_u,
-                         atol_lnT=self.atol_lnT, wall_time_steps=0.0, hook_restarts=0)
-        fun_pde, jac_pde = self.pde.ode_functions(K)
+                         atol_lnT=self.atol_lnT, wall_time_steps=0.0, hook_restarts=0, **problem.info)
+        if self.method == "CVODE":
+            self.info["nlu"] = -1
         post_step_hook = self._make_post_step_hook(state)
-        jac_times = []  # times of the Jacobian evaluations within the current step() call
         info = self.info
+        fun_p, jac_p = problem.fun, problem.jac
 
         def fun(t, y):
             info["nfev"] += 1
-            out = fun_pde(t, y)
+            out = fun_p(t, y)
             if not np.isfinite(out[0]):  # the PDE marks a failed evaluation with NaN rates
                 info["failed_evaluations"] += 1
             return out
 
-        def jac(t, y):
-            info["njev"] += 1
-            jac_times.append(t)
-            return jac_pde(t, y)
-
-        n_extra = self.pde.n_extra
-        atol = np.concatenate([np.full(K, self.atol_u), np.full(K, self.atol_lnT),
-                               np.atleast_1d(self.pde.extra_atol())])
-        nstate = 2 * K
-        kinks = np.asarray(self.pde.breakpoints(), float)
-        cls = BDF if self.method == "BDF" else Radau
+        n_extra = problem.n_extra
+        nstate = problem.nstate
+        kinks = problem.kinks
         first = [self.first_step if self.first_step else (dt if dt else None)]
         self._ode = None
 
         def start(t, y):
             later = kinks[kinks > t + 1e-12 * max(1.0, abs(t))]
             t_bound = float(later[0]) if later.size else math.inf
-            kw = {}
-            if first[0]:
-                kw["first_step"] = min(first[0], t_bound - t) if math.isfinite(t_bound) else first[0]
-            self._ode = cls(fun, t, y, t_bound, rtol=self.rtol, atol=atol, jac=jac,
-                            max_step=self.max_step, vectorized=False, **kw)
+            f = first[0]
+            if f and math.isfinite(t_bound):
+                f = min(f, t_bound - t)
+            self._ode = self._integrator(problem, fun, jac_p, t, y, t_bound, f)
             self.info["restarts"] += 1
-            self.info["_nlu_last"] = 0  # the new stepper counts its LU factorisations from 0
 
-        def restart_here(ode):
+        def restart_here(ode, y=None):
             first[0] = ode.step_size or first[0]
-            start(ode.t, ode.y.copy())
+            start(ode.t, (ode.y if y is None else y).copy())
             return self._ode
 
         def stepper(state, t_start, t_end):
             t0 = time.perf_counter()
             if self._ode is None:
-                start(t_start, np.concatenate([state.data.ravel(), np.atleast_1d(self.pde.get_extra())]))
+                start(t_start, np.concatenate([state.data.ravel(), np.atleast_1d(problem.get_extra())]))
             ode = self._ode
             try:
                 while ode.t < t_end:
-                    if ode.status == "finished":
+                    if ode.reached_bound:
                         # a kink of the driving: restart so the order is not lost across it
                         ode = restart_here(ode)
-                    n_conv, n_fail = _NEWTON["converged"], _NEWTON["failed"]
-                    t_before = ode.t
-                    jac_times.clear()
-                    msg = ode.step()
-                    if _COUNTING:
-                        conv = _NEWTON["converged"] - n_conv
-                        fail = _NEWTON["failed"] - n_fail
-                        accepted = 1 if ode.t != t_before else 0
-                        # Radau also re-evaluates J at the new point after accepting a step;
-                        # only the evaluations after a Newton failure are refreshes
-                        refresh = sum(1 for tj in jac_times if tj != ode.t or self.method == "BDF")
-                        self.info["newton_failures"] += fail
-                        self.info["rejected_steps"] += max(conv - accepted, 0) + max(fail - refresh, 0)
-                    if ode.status == "failed" or not np.all(np.isfinite(ode.y)):
-                        self._diagnose(ode, K, msg)
+                    msg = ode.step(t_end)
+                    if ode.failed or not np.all(np.isfinite(ode.y)):
+                        self._diagnose(problem, ode, msg)
                     self.info["steps"] += 1
-                    self.info["nlu"] += getattr(ode, "nlu", 0) - self.info.get("_nlu_last", 0)
-                    self.info["_nlu_last"] = getattr(ode, "nlu", 0)
                     # py-pde's post-step hook of the PDE, on the accepted state
                     if n_extra:
-                        self.pde.set_extra(ode.y[nstate:])
-                    data = ode.y[:nstate].reshape(shape).copy()
+                        problem.set_extra(ode.y[nstate:])
+                    y = ode.y
+                    data = y[:nstate].reshape(shape).copy()
                     pdata = self.info["post_step_data"]
                     if isinstance(pdata, dict):
                         pdata["restart"] = False
                     new, self.info["post_step_data"] = post_step_hook(data, ode.t, pdata)
-                    changed = not np.array_equal(new, ode.y[:nstate].reshape(shape))
+                    changed = not np.array_equal(new, y[:nstate].reshape(shape))
                     wants = isinstance(self.info["post_step_data"], dict) and self.info["post_step_data"].get("restart")
                     if (changed or wants) and ode.t < t_end:
                         # the hook changed the state or the right-hand side: a multistep
                         # history across that is wrong, so the stepper starts afresh
-                        ode.y[:nstate] = np.ravel(new)
-                        ode = restart_here(ode)
+                        y = y.copy()
+                        y[:nstate] = np.ravel(new)
+                        ode = restart_here(ode, y)
                         self.info["hook_restarts"] += 1
                     stop.check(ode.t) if ode.t < t_end else None
             except stop.StopRequested:
                 state.data[:] = ode.y[:nstate].reshape(shape)
                 if n_extra:
-                    self.pde.set_extra(ode.y[nstate:])
+                    problem.set_extra(ode.y[nstate:])
                 self.info["t_stopped"] = float(ode.t)
                 self.info["wall_time_steps"] += time.perf_counter() - t0
                 raise
-            if ode.t == t_end:
-                y = ode.y
-            else:
-                y = ode.dense_output()(t_end)
+            y = ode.y if ode.t == t_end else ode.at(t_end)
             state.data[:] = y[:nstate].reshape(shape)
             if n_extra:
-                self.pde.set_extra(y[nstate:])
+                problem.set_extra(y[nstate:])
             self.info["wall_time_steps"] += time.perf_counter() - t0
             self.info["last_step"] = float(ode.step_size or 0.0)
             return t_end
 
         return stepper
 
-    def _diagnose(self, ode, K, msg):
+    def _diagnose(self, problem, ode, msg):
         y = ode.y
         t = ode.t
         bad = np.where(~np.isfinite(y))[0]
         if bad.size:
-            i = int(bad[0])
-            what = f"u in cell {i}" if i < K else (f"ln T in cell {i - K}" if i < 2 * K else
-                                                   self.pde.extra_names[i - 2 * K])
-            raise SolverFailure(f"non-finite {what} at t = {t:.6g} s")
-        raise SolverFailure(f"time integration failed at t = {t:.6g} s: {msg}; step size {ode.step_size:.3g} s, "
-                            + self.pde.describe(t, y))
+            raise SolverFailure(f"non-finite {problem.name_of(int(bad[0]))} at t = {t:.6g} s")
+        detail = problem.describe(t, y)
+        raise SolverFailure(f"time integration failed at t = {t:.6g} s: {msg}; step size {ode.step_size:.3g} s"
+                            + (", " + detail if detail else ""))
 
 
 class RadauSolver(BDFSolver):
-    """Radau IIA (order 5) variant of :class:`BDFSolver`."""
+    """Radau IIA (order 5) variant of :class:`BDFSolver` (scipy); accepts the same PDEs."""
 
     name = "transient-radau"
     method = "Radau"
+
+
+class CVODESolver(BDFSolver):
+    """SUNDIALS CVODE (variable-order BDF) variant of :class:`BDFSolver`; accepts the same
+    PDEs and arguments. Needs scikit-sundae (``pip install transient[cvode]``); the
+    unknowns are interleaved per cell so that the Jacobian of a nearest-neighbour stencil
+    is banded (see :class:`_CVODEIntegrator`). nlu is reported as −1 (not exposed)."""
+
+    name = "transient-cvode"
+    method = "CVODE"
+
+    def __init__(self, pde, *, max_order: int = 5, **kwargs):
+        """
+        Args:
+            pde, rtol, atol_u, atol_lnT, atol, max_step, first_step, backend: as :class:`BDFSolver`
+            max_order: highest BDF order CVODE may select (1…5). The scenes of this package
+                use 2 (``transient.experiments.run.SOLVERS``): BDF3–5 are not A-stable, and on
+                the start-up from rest CVODE's order selection then took 1.5× the steps and
+                2× the time of order ≤ 2 at an error of the same size (docs/performance.md).
+        """
+        try:
+            import sksundae.cvode  # noqa: F401
+        except ImportError:
+            raise UnsupportedPDE("the solver 'cvode' needs scikit-sundae: pip install scikit-sundae "
+                                 "(or transient[cvode])") from None
+        if not 1 <= int(max_order) <= 5:
+            raise ValueError(f"max_order = {max_order} is not in 1…5")
+        self.max_order = int(max_order)
+        super().__init__(pde, **kwargs)
+
+    def _integrator(self, problem, fun, jac, t, y, t_bound, first):
+        plan = getattr(self, "_plan", None)
+        if plan is None or plan[0].size != y.size:
+            plan = self._plan = _cvode_plan(problem)
+        return _CVODEIntegrator(problem, fun, jac, t, y, t_bound, self.rtol, problem.atol, self.max_step, first,
+                                self.info, plan, self.max_order)

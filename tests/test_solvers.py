@@ -1,0 +1,157 @@
+"""The registered implicit solvers on py-pde PDEs that are not this package's models
+(the scenarios of py-pde's own generic solver tests, written anew), and CVODE on the
+package's start-up."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import transient  # noqa: F401  (registers the solvers)
+import pde
+from pde import PDE, Controller, DiffusionPDE, FieldCollection, MemoryStorage, ScalarField, UnitGrid
+from pde.solvers import registered_solvers
+from pde.solvers.base import SolverBase
+
+from transient.solve.problem import UnsupportedPDE, box_pattern, colour_columns
+
+try:
+    import sksundae  # noqa: F401
+
+    HAVE_CVODE = True
+except ImportError:  # pragma: no cover - optional dependency
+    HAVE_CVODE = False
+
+NAMES = ["transient-bdf", "transient-radau"] + (["transient-cvode"] if HAVE_CVODE else [])
+
+
+def test_registered_under_prefixed_names():
+    solvers = registered_solvers()
+    for name in NAMES:
+        assert name in solvers
+    # py-pde's own names keep their own classes
+    assert SolverBase.from_name("scipy", DiffusionPDE()).__class__.__module__.startswith("pde.")
+
+
+def test_bare_import_registers_and_diffusion_matches_rk():
+    """The issue's bar, in a fresh interpreter: `import transient`, then py-pde, then the
+    DiffusionPDE on 32 cells to t = 0.1 with the registered name, within 1e-2 of RK."""
+    code = (
+        "import transient, numpy as np, pde\n"
+        "f = pde.ScalarField.random_uniform(pde.CartesianGrid([[0, 1]], [32]), rng=np.random.default_rng(3))\n"
+        "eq = pde.DiffusionPDE()\n"
+        "ref = eq.solve(f, t_range=0.1, solver='runge-kutta', adaptive=True, tracker=None, backend='numpy')\n"
+        "r = eq.solve(f, t_range=0.1, solver='transient-bdf', tracker=None, backend='numpy')\n"
+        "print(float(np.max(np.abs(r.data - ref.data))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert float(out.stdout.strip().splitlines()[-1]) < 1e-2
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_compare_with_explicit_rk_on_8x8(name):
+    """DiffusionPDE on an 8×8 UnitGrid to t = 0.1 against explicit Runge–Kutta (dt 5e-3)."""
+    field = ScalarField.random_uniform(UnitGrid([8, 8]), -1, 1, rng=np.random.default_rng(0))
+    eq = DiffusionPDE()
+    s1 = Controller(SolverBase.from_name("runge-kutta", eq, backend="numpy"), t_range=0.1,
+                    tracker=None).run(field, dt=5e-3)
+    solver = SolverBase.from_name(name, eq, backend="numpy")
+    s2 = Controller(solver, t_range=0.1, tracker=None).run(field, dt=5e-3)
+    np.testing.assert_allclose(s2.data, s1.data, rtol=1e-2, atol=1e-2)
+    # the solution has changed (the test can fail): diffusion flattens the random field
+    assert np.std(s2.data) < 0.8 * np.std(field.data)
+    assert solver.info["steps"] > 0 and solver.info["njev"] >= 1
+    # the 2-D 5-point stencil reach 1 → at most 3 × 3 colours
+    assert solver.info["colours"] <= 9
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_two_field_real_pde(name):
+    """{"a": laplace(b), "b": -laplace(a)} on UnitGrid([3]): against a fine RK solution,
+    and the invariant of this system (Σ a² + b² is conserved up to the boundary flux, which
+    vanishes with Neumann conditions: d/dt Σ(a² + b²) = 2 Σ(a Δb − b Δa) = 0)."""
+    r = FieldCollection.scalar_random_uniform(2, UnitGrid([3]), labels=["a", "b"], rng=np.random.default_rng(1))
+    eq = PDE({"a": "laplace(b)", "b": "-laplace(a)"})
+    ref = eq.solve(r, t_range=1e-2, dt=1e-4, solver="runge-kutta", backend="numpy", tracker=None)
+    res = eq.solve(r, t_range=1e-2, solver=name, tracker=None, rtol=1e-8, atol=1e-10, backend="numpy")
+    np.testing.assert_allclose(res.data, ref.data, rtol=1e-6, atol=1e-8)
+    e0 = float(np.sum(r.data ** 2))
+    assert float(np.sum(res.data ** 2)) == pytest.approx(e0, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_controller_memory_storage_times_exact(name):
+    """Inside a Controller with a MemoryStorage tracker the stored times are exactly the
+    tracker's times, and the growth c' = c is exponential (a solver that ignores the
+    tracker or the rate fails)."""
+    grid = UnitGrid([4])
+    y0 = np.array([1e-3, 1e-3, 1e3, 1e3])
+    eq = PDE({"c": "c"})
+    storage = MemoryStorage()
+    solver = SolverBase.from_name(name, eq, rtol=1e-8, atol=1e-12, backend="numpy")
+    res = Controller(solver, t_range=10.1, tracker=storage.tracker(1.0)).run(ScalarField(grid, y0), dt=0.1)
+    np.testing.assert_allclose(res.data, y0 * np.exp(10.1), rtol=1e-5)
+    assert storage.times == list(np.arange(11.0))
+    for t, d in zip(storage.times, storage.data):
+        np.testing.assert_allclose(d, y0 * np.exp(t), rtol=1e-5)
+    # persistent stepper: steps are not cut to the 1 s tracker interval
+    assert solver.info["restarts"] == 1
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_stochastic_and_complex_refused_at_setup(name):
+    grid = UnitGrid([8])
+    with pytest.raises(UnsupportedPDE, match="stochastic"):
+        DiffusionPDE(noise=1.0).solve(ScalarField.random_uniform(grid), t_range=0.01, solver=name, tracker=None,
+                                      backend="numpy")
+    c = ScalarField(grid, np.ones(8) + 1j)
+    with pytest.raises(UnsupportedPDE, match="complex"):
+        PDE({"c": "-I * laplace(c)"}).solve(c, t_range=0.01, solver=name, tracker=None, backend="numpy")
+
+
+def test_colouring_of_a_box_stencil():
+    """The greedy colouring of a reach-1 stencil: 3 colours per field in 1-D, 9 in 2-D
+    (3 × 3, the optimum), and no two columns of one colour share a row."""
+    for shape, expect in (((30,), 3), ((12, 12), 9)):
+        P = box_pattern(shape, [False] * len(shape), 1, 2)
+        col = colour_columns(P)
+        assert col.max() + 1 == 2 * expect
+        A = P.tocsc().astype(bool)
+        for c in range(col.max() + 1):
+            rows = A[:, col == c].sum(axis=1)
+            assert rows.max() <= 1
+
+
+def test_stiff_reaction_diffusion_uses_sparse_jacobian():
+    """Brusselator (a stiff two-field reaction–diffusion PDE) on 64 cells: BDF agrees with
+    scipy's own BDF through py-pde to its tolerance, with a coloured Jacobian of 6 colours."""
+    grid = pde.CartesianGrid([[0, 32]], [64])
+    eq = PDE({"u": "0.1 * laplace(u) + 1 - 4 * u + u**2 * v", "v": "laplace(v) + 3 * u - u**2 * v"})
+    rng = np.random.default_rng(2)
+    state = FieldCollection([ScalarField(grid, 1 + 0.1 * rng.standard_normal(64), label="u"),
+                             ScalarField(grid, 3 + 0.1 * rng.standard_normal(64), label="v")])
+    ref = eq.solve(state, t_range=2.0, solver="scipy", method="BDF", rtol=1e-10, atol=1e-10, tracker=None,
+                   backend="numpy")
+    solver = SolverBase.from_name("transient-bdf", eq, rtol=1e-7, atol=1e-9, backend="numpy")
+    res = Controller(solver, t_range=2.0, tracker=None).run(state)
+    np.testing.assert_allclose(res.data, ref.data, rtol=1e-4, atol=1e-5)
+    assert solver.info["colours"] == 6
+
+
+@pytest.mark.skipif(not HAVE_CVODE, reason="scikit-sundae not installed")
+def test_cvode_startup_settles_on_the_steady_state():
+    """CVODE (banded, interleaved unknowns) on the default start-up at 16 cells: the settled
+    S agrees with the steady solver on the same grid and regularisation, and the
+    statistics are reported."""
+    from transient.experiments import benchmarks as bt
+    from transient.solve import steady
+
+    eq = bt.startup_pde()
+    K = 16
+    r = bt.run_bdf(eq, bt.rest_state(eq, K), 5.0, [5.0], rtol=1e-6, cls=bt.CVODESolver)
+    st = steady.solve_complete(eq.mat, bt.U_FINAL, N=bt.LOAD, points=K, physics=eq.physics)
+    assert r.status == "ok"
+    assert abs(r.value(5.0) - st.S) / st.S < 1e-7
+    i = r.extra["solver_info"]
+    assert i["steps"] > 100 and i["njev"] > 0 and i["rejected_steps"] >= 0 and i["restarts"] == 2
