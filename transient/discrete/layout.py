@@ -21,11 +21,18 @@ NPARAM = 29
 
 # rows of the diagnostics array D (shape (NDIAG, max(K+1, NSCAL)))
 R_NU, R_T, R_TAU, R_Q, R_HEAT, R_DISS, R_COMP, R_PC, R_NF, R_Y, R_GAMMA, R_SCAL, R_TAUF = range(13)
-NDIAG = 13
+# rows the operator keeps between evaluations into the same D: the (σ, T) at which each ν was
+# solved, and per wall the inputs and result of its last solve (exact reuse when the inputs
+# are unchanged, e.g. the columns of a difference Jacobian that do not touch them)
+R_SIGKEY, R_TKEY, R_WALL_TOP, R_WALL_BOTTOM = 13, 14, 15, 16
+NDIAG = 17
 # columns of the scalar row
 S_N, S_NDOT, S_UWT, S_TWT, S_NUWT, S_UWB, S_TWB, S_NUWB, S_H, S_DT, S_WT, S_DB, S_WB, S_FAIL = range(14)
 S_MDOT = 15  # rate of change of the layer mass, written by the locked-layer model
-NSCAL = 16
+NSCAL = 32  # columns at least (the wall rows hold 25 values)
+# columns of the wall rows: 0–9 the inputs (U, σ, u/T/ν at the two centres, y1, y2),
+# 10 u_w, 11 T_w, 12 state (0 empty, 1 solved but not converged, 2 converged), 13–24 the result
+WK_UW, WK_TW, WK_STATE, WK_RES = 10, 11, 12, 13
 
 
 class Diagnostics:

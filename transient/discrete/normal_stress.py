@@ -65,12 +65,21 @@ def _newton_nu(lsig, T, P, z, maxit):
             zlo = z  # too dense: true z is larger
         else:
             zhi = z
+        if F == 0.0:
+            return z, it + 1, True
         dF = -dtot * ez / tot if tot > 0.0 else 0.0
-        znew = z - F / dF if dF < 0.0 else 0.5 * (zlo + zhi)
-        if not (zlo < znew < zhi):
+        if dF < 0.0:
+            znew = z - F / dF
+            # converged: tested on the Newton step itself, before the bracket safeguard,
+            # which would otherwise replace a vanishing step next to a bracket end by the
+            # bracket's midpoint and return a value that depends on the path (up to 3e-14
+            # in z, i.e. 1e-12 in N_f at n = 40), not only on σ and T
+            if abs(znew - z) < 1e-14 * (1.0 + abs(z)):
+                return znew, it + 1, True
+            if not (zlo < znew < zhi):
+                znew = 0.5 * (zlo + zhi)
+        else:
             znew = 0.5 * (zlo + zhi)
-        if abs(znew - z) < 1e-14 * (1.0 + abs(z)):
-            return znew, it + 1, True
         z = znew
     return z, maxit, False
 
@@ -168,10 +177,13 @@ def load_for_height(T, dm, s, P, H_target, nu):
             lo = s  # too high: more load needed
         else:
             hi = s
-        snew = s - F / dH if dH < 0.0 else 0.5 * (lo + hi)
-        if not (lo < snew < hi):
+        if dH < 0.0:
+            snew = s - F / dH
+            if abs(snew - s) < 1e-14 * max(1.0, abs(s)):  # before the safeguard, as in _newton_nu
+                return snew, True
+            if not (lo < snew < hi):
+                snew = 0.5 * (lo + hi)
+        else:
             snew = 0.5 * (lo + hi)
-        if abs(snew - s) < 1e-14 * max(1.0, abs(s)):
-            return snew, True
         s = snew
     return s, False

@@ -48,6 +48,7 @@ from ..physics.closures import f1_s, transport_s
 from ..physics.compiled import jit
 from .coulomb import sgn
 from .layout import *  # noqa: F401,F403  (the index names are part of this module's interface)
+from .layout import (R_SIGKEY, R_TKEY, R_WALL_BOTTOM, R_WALL_TOP, WK_RES, WK_STATE, WK_TW, WK_UW)
 from .layout import (ALPHA, DIAM, EPS_G, ETA, GRAV, H_TARGET, MODE_VOLUME, N_LAST, NDIAG, NSCAL, NU0, R_COMP,
                      R_DISS, R_GAMMA, R_HEAT, R_NF, R_NU, R_PC, R_Q, R_SCAL, R_T, R_TAU, R_TAUF, R_Y, RHO,
                      S_DB, S_DT, S_FAIL, S_H, S_N, S_NDOT, S_NUWB, S_NUWT, S_TWB, S_TWT, S_UWB, S_UWT, S_WB,
@@ -129,10 +130,20 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         P[N_LAST] = N
         if not conv:
             ok = False
-    # ν from the balance, each solve started from this work array's previous ν (the last
-    # evaluation's, which most evaluations are near; same root to round-off)
+        for j in range(K):
+            D[R_SIGKEY, j] = -1.0  # ν now belongs to the iteration's last N, not to a key
+    # ν from the balance: kept exactly where (σ, T) is bitwise that of its last solve (so a
+    # difference Jacobian sees no noise from the ν solves of the cells it does not perturb),
+    # otherwise solved from this work array's previous ν (the last evaluation's, which most
+    # evaluations are near; the same root to a few ulps)
+    sigk = D[R_SIGKEY]
+    tk = D[R_TKEY]
     for j in range(K):
-        nu[j] = solve_nu_warm(N + g * (j + 0.5) * dm, T[j], P, nu[j])
+        sig_j = N + g * (j + 0.5) * dm
+        if not (sigk[j] == sig_j and tk[j] == T[j] and 0.0 < nu[j] < nu0):
+            nu[j] = solve_nu_warm(sig_j, T[j], P, nu[j])
+            sigk[j] = sig_j
+            tk[j] = T[j]
     tau = D[R_TAU]
     q = D[R_Q]
     heat = D[R_HEAT]
@@ -177,12 +188,27 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         c2[2] = nu[i2]
         y1 = 0.5 * dm / (rho * nu[i1])
         y2 = y1 + 0.5 * dm / rho * (1.0 / nu[i1] + 1.0 / nu[i2])
-        # the wall solve starts from this work array's previous wall values
-        if top:
-            guess[0], guess[1], guess[2] = S[S_UWT], S[S_TWT], S[S_NUWT]
+        # the wall solve: its last result where its inputs are bitwise unchanged, otherwise
+        # Newton from this work array's previous wall values
+        WK = D[R_WALL_TOP] if top else D[R_WALL_BOTTOM]
+        same = (WK[WK_STATE] > 0.5 and WK[0] == U and WK[1] == sig and WK[2] == c1[0] and WK[3] == c1[1]
+                and WK[4] == c1[2] and WK[5] == c2[0] and WK[6] == c2[1] and WK[7] == c2[2] and WK[8] == y1
+                and WK[9] == y2)
+        if same:
+            uw, Tw, wok = WK[WK_UW], WK[WK_TW], WK[WK_STATE] > 1.5
+            for k in range(NWALL):
+                res[k] = WK[WK_RES + k]
         else:
-            guess[0], guess[1], guess[2] = S[S_UWB], S[S_TWB], S[S_NUWB]
-        uw, Tw, wok = wall_solve(top, U, sig, c1, c2, y1, y2, P, res, guess)
+            if top:
+                guess[0], guess[1], guess[2] = S[S_UWT], S[S_TWT], S[S_NUWT]
+            else:
+                guess[0], guess[1], guess[2] = S[S_UWB], S[S_TWB], S[S_NUWB]
+            uw, Tw, wok = wall_solve(top, U, sig, c1, c2, y1, y2, P, res, guess)
+            WK[0], WK[1], WK[2], WK[3], WK[4] = U, sig, c1[0], c1[1], c1[2]
+            WK[5], WK[6], WK[7], WK[8], WK[9] = c2[0], c2[1], c2[2], y1, y2
+            WK[WK_UW], WK[WK_TW], WK[WK_STATE] = uw, Tw, 2.0 if wok else 1.0
+            for k in range(NWALL):
+                WK[WK_RES + k] = res[k]
         ok = ok and wok
         fidx = 0 if top else K
         tau[fidx] = res[W_TAU]
