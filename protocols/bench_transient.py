@@ -14,6 +14,8 @@ Methods
   block-tridiagonal sparsity, persistent across trackers, restarted at kinks), timed
   after a warm-up run (numba cache loading / compilation reported apart);
 * ``RadauSolver`` (the same with Radau IIA);
+* ``CVODESolver`` (SUNDIALS CVODE through scikit-sundae, BDF orders ≤ 2, banded Jacobian of
+  the interleaved unknowns);
 * py-pde's explicit adaptive Runge–Kutta–Fehlberg 4(5) (``RungeKuttaSolver(adaptive=True)``,
   numba backend, the PDE's compiled ``make_evolution_rate``), capped by wall time.
 
@@ -32,6 +34,10 @@ the same grid with the same regularisation (``steady.solve_complete(physics=...)
 the capped explicit runs and on the stretch, against a BDF reference (rtol = 1e-10 for
 stretches up to 1 s, else 1e-9). All S errors are relative to the settled S (S passes
 through 0 at the start). Compilation (numba, py-pde's jitted steppers) is timed apart.
+
+Then whole-process timings (median of 5 after a warm-up run) of ``python -m transient run``
+on the default scene and of ``python -m transient steady ... --json``, and the import time
+of the package and of what it may load.
 
 Run time: ~5 min with the default cap of 60 s per explicit run (three explicit runs with
 their compilation dominate), ~1.5 min with ``--quick``.
@@ -72,6 +78,7 @@ def main(argv=None):
                     help=f"wall cap per explicit run, s (default {EXPLICIT_CAP:g})")
     ap.add_argument("--cells", type=int, default=CELLS, help=f"cells (default {CELLS})")
     ap.add_argument("--csv", type=Path, default=None, help="also write the table as CSV here")
+    ap.add_argument("--no-processes", action="store_true", help="skip the whole-process timings")
     a = ap.parse_args(argv)
     cap = a.explicit_cap if a.explicit_cap is not None else (15.0 if a.quick else EXPLICIT_CAP)
     K = a.cells
@@ -103,13 +110,18 @@ def main(argv=None):
     # --- BDF / Radau start-up ------------------------------------------------------
     obs_t = [0.1, 0.3, 1.0, 2.0, T_END]
     runs = {}
-    for rtol, cls in [(RTOL, BDFSolver), (1e-8, BDFSolver), (RTOL, RadauSolver)]:
+    for rtol, cls in [(RTOL, BDFSolver), (1e-8, BDFSolver), (RTOL, RadauSolver), (RTOL, CVODESolver),
+                      (1e-7, CVODESolver)]:
         if a.quick and cls is RadauSolver:
             continue
         r = run_bdf(eq, rest_state(eq, K), T_END, obs_t, rtol=rtol, cls=cls)
         runs[(r.method, rtol)] = r
         show(row("start-up", r, abs(r.value(T_END) - S_ss) / S_ss, "S(5 s) vs steady/S_ss"))
     bdf = runs[("BDF", RTOL)]
+    cv = runs[("CVODE", RTOL)]
+    print(f"stepping at rtol {RTOL:g}: BDF {bdf.wall:.3f} s wall / {bdf.cpu:.3f} s CPU ({bdf.steps} steps), "
+          f"CVODE {cv.wall:.3f} s / {cv.cpu:.3f} s ({cv.steps} steps); target <= 0.3 s with S error <= 3e-8",
+          flush=True)
     print(f"BDF rtol {RTOL:g}: S(5 s) = {bdf.value(T_END):.10g} Pa, steady {S_ss:.10g} Pa; "
           f"H(5 s) = {bdf.value(T_END, 'H'):.10g} m, steady {r_st.H:.10g} m; {bdf.steps} steps, "
           f"{bdf.njev} Jacobians, {bdf.extra['restarts']} (re)starts; wall {bdf.wall:.2f} s "
@@ -198,6 +210,21 @@ def main(argv=None):
               f"{ex.t_reached:.3g} s) + {wall_flow:.3g} s (>= {n_flow:.3g} stability-limited steps after the ramp) "
               f"= >= {wall_full:.4g} s; speed-up of BDF rtol {use.tol:g} ({use.wall:.2f} s): >= {ratio:.3g}x "
               f"(target >= 30x: {'met' if ratio >= 30 else 'NOT met'})", flush=True)
+
+    # --- whole processes (warm caches) and import times ------------------------------
+    if not a.no_processes:
+        import tempfile
+
+        root = Path(__file__).resolve().parents[1]
+        tmp = Path(tempfile.mkdtemp())
+        for label, argv in (("default scene: file and figure written", ["run", "-o", str(tmp / "default.nc"),
+                                                                         "--no-progress"]),
+                            ("steady --json", ["steady", "--uL", "1.2", "--N", "1000", "--json"])):
+            p = whole_process(argv, repeat=5, cwd=root)
+            print(f"whole process `python -m transient {' '.join(argv)}`: median {p['median']:.2f} s, "
+                  f"min {p['min']:.2f} s over 5 (exit {p['rc']}) [{label}]", flush=True)
+        for mod in ("transient", "transient.solve.steady", "pde", "xarray", "matplotlib.pyplot"):
+            print(f"import time of {mod}: {import_time(mod):.2f} s", flush=True)
 
     print()
     print_table(rows)

@@ -18,6 +18,8 @@ Methods, side by side
 ---------------------
 * BDFSolver (transient.solver) at rtol 1e-3 … 1e-8 on 16, 32, 64, 128 cells;
 * RadauSolver at rtol 1e-3 … 1e-8 (64 cells);
+* CVODESolver (SUNDIALS CVODE, BDF orders ≤ 2, banded; optional scikit-sundae) at rtol
+  1e-3 … 1e-8 (64 cells);
 * py-pde's explicit adaptive Runge–Kutta–Fehlberg (numba), capped by wall time;
 * py-pde's stock implicit Euler (fixed dt, fixed-point iteration) at several dt: it fails
   for every dt above the explicit limit; the exception is recorded;
@@ -28,8 +30,8 @@ All tolerances: atol_u = 1e-2·rtol m/s, atol_lnT = rtol.
 Outputs
 -------
 ``outputs/work_precision.csv`` (one row per run), ``outputs/work_precision.png`` (log–log
-error vs wall time and vs CPU time, per method; rows: total error and time error of (1),
-error of the settled state (2)), and on stdout the measured orders in space (grid series)
+error against CPU time, per method; panels: total error and time error of (1), error of the
+settled state (2); the CSV also has the wall times), and on stdout the measured orders in space (grid series)
 and in time (error ∝ rtol^p, least squares over rtol 1e-3 … 1e-8).
 
 Run time (2 cores, numba caches warm): ~4 min for the full set (measured 229 s; ~1.5 min of
@@ -45,19 +47,16 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import bench_transient as bt  # noqa: E402  (helpers: runs, counting rhs, wall caps)
-
-from transient.solve import steady  # noqa: E402
-from transient.physics.history import History  # noqa: E402
-from transient.models.shear import GranularShearPDE  # noqa: E402
-from transient.solve.steppers import RadauSolver  # noqa: E402
+from transient.experiments import benchmarks as bt
+from transient.models.shear import GranularShearPDE
+from transient.physics.history import History
+from transient.solve import steady
+from transient.solve.steppers import CVODESolver, RadauSolver
 
 # ---------------------------------------------------------------------------------
 # parameters (SI)
@@ -81,8 +80,11 @@ QUICK = dict(GRIDS=[16, 32, 64], RTOLS=[1e-3, 1e-5, 1e-7], REF_GRIDS=[32, 64, 12
              EXPLICIT_CAP=15.0, IMPLICIT_DT=[1e-3, 1e-7], SCIPY=[(16, 1e-6), (32, 1e-6)],
              VOLUME_GRIDS=[16, 32])
 
-METHOD_STYLE = {"BDF": ("C0", "o"), "Radau": ("C1", "s"), "pde-RK45": ("C2", "^"),
-                "pde-implicit": ("C3", "x"), "scipy-BDF-dense": ("C4", "D")}
+# Okabe–Ito colours; BDF's four grids differ in colour shade, marker and line style
+METHOD_STYLE = {"BDF": ("#0072B2", "o"), "Radau": ("#E69F00", "s"), "CVODE": ("#D55E00", "P"),
+                "pde-RK45": ("#009E73", "^"), "pde-implicit": ("#CC79A7", "x"), "scipy-BDF-dense": ("#888888", "D")}
+BDF_GRID_STYLE = {16: ("#56B4E9", "v", ":"), 32: ("#0072B2", "o", "-."), 64: ("#003f63", "s", "--"),
+                  128: ("#1b2a6b", "h", "-")}
 
 
 def richardson(fine, coarse, p, ratio=2.0):
@@ -196,6 +198,9 @@ def main(argv=None):
     for rtol in P["RTOLS"]:
         r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T1, OBS_TIMES, rtol=rtol, cls=RadauSolver)
         record("startup", r, errs1(r))
+    for rtol in P["RTOLS"]:
+        r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T1, OBS_TIMES, rtol=rtol, cls=CVODESolver)
+        record("startup", r, errs1(r))
     for K, rtol in P["SCIPY"]:
         r = bt.run_scipy_dense(eq, bt.rest_state(eq, K), T1, OBS_TIMES, rtol=rtol)
         record("startup", r, errs1(r))
@@ -232,6 +237,9 @@ def main(argv=None):
             record("settled", r, errs2(r, K))
     r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T_SETTLED, [T_SETTLED], rtol=1e-6, cls=RadauSolver)
     record("settled", r, errs2(r, P["RADAU_K"]))
+    for rtol in (1e-4, 1e-6, 1e-8):
+        r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T_SETTLED, [T_SETTLED], rtol=rtol, cls=CVODESolver)
+        record("settled", r, errs2(r, P["RADAU_K"]))
     for K, rtol in P["SCIPY"][:2]:
         r = bt.run_scipy_dense(eq, bt.rest_state(eq, K), T_SETTLED, [T_SETTLED], rtol=rtol)
         record("settled", r, errs2(r, K))
@@ -267,7 +275,8 @@ def main(argv=None):
         e = [abs(ref[K].value(t) - ref_inf[("S", t)]) for K in sorted(ref)]
         print(f"  space, transient S({t}) (rtol 1e-10, K = {sorted(ref)}): "
               + ", ".join(f"{order(e[i], e[i + 1]):.3f}" for i in range(len(e) - 1)))
-    for method, K in (("BDF", 64 if 64 in P["GRIDS"] else P["GRIDS"][-1]), ("Radau", P["RADAU_K"])):
+    for method, K in (("BDF", 64 if 64 in P["GRIDS"] else P["GRIDS"][-1]), ("Radau", P["RADAU_K"]),
+                      ("CVODE", P["RADAU_K"])):
         sel = [r for r in rows if r["problem"] == "startup" and r["method"] == method and r["K"] == K
                and r["status"] == "ok" and r["err_S_time"] > 0]
         if len(sel) >= 2:
@@ -298,53 +307,64 @@ def main(argv=None):
 
 
 def plot(rows, path):
+    """Error against CPU time (process time: on a shared machine the wall column also counts
+    the other users), one panel per problem; legend in its own column, outside the data."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401
 
-    panels = [("startup", "err_S_total", "start-up: total error of S(t) (vs Richardson reference)"),
-              ("startup", "err_S_time", "start-up: time-integration error of S(t) (same grid)"),
-              ("settled", "err_S_total", "settled: error of S vs converged steady")]
-    fig, axes = plt.subplots(len(panels), 2, figsize=(12, 4.2 * len(panels)), squeeze=False)
+    panels = [("startup", "err_S_total", "start-up: total error of S(t)\n(vs Richardson reference)"),
+              ("startup", "err_S_time", "start-up: time-integration error\nof S(t) (same grid)"),
+              ("settled", "err_S_total", "settled: error of S\nvs converged steady")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(14, 5.0), squeeze=False)
+    handles = {}
     for i, (prob, col, title) in enumerate(panels):
-        for j, tcol in enumerate(("wall_s", "cpu_s")):
-            ax = axes[i, j]
-            groups = {}
-            for r in rows:
-                if r["problem"] != prob:
-                    continue
-                e = r.get(col, math.nan)
-                if not (isinstance(e, float) and e > 0 and math.isfinite(e)) or not r[tcol] > 0:
-                    continue
-                groups.setdefault((r["method"], r["K"]), []).append(r)
-            for (m, K), rs in sorted(groups.items()):
-                c, mk = METHOD_STYLE.get(m, ("k", "."))
-                rs = sorted(rs, key=lambda r: -r["tol"])
-                x = [r[tcol] for r in rs]
-                y = [r[col] for r in rs]
-                capped = [r["status"] != "ok" for r in rs]
-                ls = {16: ":", 32: "-.", 64: "--", 128: "-"}.get(K, "-")
-                ax.loglog(x, y, marker=mk, color=c, ls=ls if len(rs) > 1 else "none", ms=4 + K / 32,
-                          label=f"{m} K={K}", mfc="none" if any(capped) else c)
-            ax.set_xlabel("wall time (s)" if tcol == "wall_s" else "CPU time (s)")
-            ax.set_ylabel("relative error")
-            ax.set_title(title, fontsize=9)
-            ax.grid(True, which="both", alpha=0.3)
-            if j == 1:
-                ax.legend(fontsize=6, ncol=2)
-            if i == 0 and j == 0:
-                fails = [f"{r['method']} K={r['K']} dt={r['tol']:g}: {r['status']} at t={r['t_reached']:.2g} s"
-                         for r in rows if r["problem"] == prob and r["method"] == "pde-implicit"]
-                if fails:
-                    ax.text(0.02, 0.02, "no error (did not reach t = 0.1 s):\n" + "\n".join(fails),
-                            transform=ax.transAxes, fontsize=6, va="bottom",
-                            bbox=dict(fc="white", ec="0.7", alpha=0.8))
-    fig.suptitle("work–precision, glass start-up (N = 1000 Pa, 0 → 1.2 m/s); open markers: capped runs "
-                 "(error over the observation times they reached)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+        ax = axes[0, i]
+        groups = {}
+        for r in rows:
+            if r["problem"] != prob:
+                continue
+            e = r.get(col, math.nan)
+            if not (isinstance(e, float) and e > 0 and math.isfinite(e)) or not r["cpu_s"] > 0:
+                continue
+            groups.setdefault((r["method"], r["K"]), []).append(r)
+        for (m, K), rs in sorted(groups.items()):
+            c, mk = METHOD_STYLE.get(m, ("k", "."))
+            ls = "-"
+            if m == "BDF":
+                c, mk, ls = BDF_GRID_STYLE.get(K, (c, mk, "-"))
+            rs = sorted(rs, key=lambda r: -r["tol"])
+            x = [r["cpu_s"] for r in rs]
+            y = [r[col] for r in rs]
+            capped = any(r["status"] != "ok" for r in rs)
+            (h,) = ax.loglog(x, y, marker=mk, color=c, ls=ls if len(rs) > 1 else "none", ms=5,
+                             mfc="none" if capped else c, lw=1.2)
+            handles.setdefault(f"{m}, K = {K}" + (" (capped)" if capped else ""), h)
+        ax.set_xlabel("CPU time (s)")
+        if i == 0:
+            ax.set_ylabel("relative error of S")
+        ax.set_title(title, fontsize=9)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.tick_params(labelsize=8)
+        ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(numticks=6))
+        ax.yaxis.set_major_locator(matplotlib.ticker.LogLocator(numticks=7))
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    fails = [f"K={r['K']}, dt={r['tol']:g} s: {r['status']}\n    at t = {r['t_reached']:.2g} s"
+             for r in rows if r["problem"] == "startup" and r["method"] == "pde-implicit"]
+    labels = sorted(handles, key=lambda k: (k.split(",")[0], int(k.split("K = ")[1].split()[0])))
+    leg = fig.legend([handles[k] for k in labels], labels, loc="upper left", bbox_to_anchor=(0.83, 0.93),
+                     fontsize=8, frameon=False)
+    if fails:
+        fig.text(0.835, 0.06, "py-pde implicit Euler\n(no error: did not\nreach t = 0.1 s):\n" + "\n".join(fails),
+                 fontsize=7, va="bottom")
+    fig.suptitle("work–precision, glass start-up (N = 1000 Pa, u_L 0 → 1.2 m/s in 0.2 s); open markers: capped "
+                 "runs (error over the observation times they reached)", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 0.82, 0.95))
+    fig.savefig(path, dpi=110)
     plt.close(fig)
+    return leg
 
 
 if __name__ == "__main__":
