@@ -10,8 +10,10 @@ SI units at every interface; angles in degrees. The Python API for notebooks::
     st = transient.steady(transient.material("glass"), u_L=1.2, N=1000.0)   # the steady state
 
 ``transient.open_dataset(path)`` reads a run file with time in seconds. The py-pde solvers
-of the package (``"transient-bdf"``, ``"transient-radau"``) are registered with py-pde as
-soon as both packages are imported, in either order.
+of the package (``"transient-bdf"``, ``"transient-radau"``, ``"transient-cvode"``) are
+registered with py-pde as soon as both packages are imported, in either order; they
+integrate any deterministic real py-pde PDE, not only this package's models
+(:mod:`transient.solve.steppers`).
 
 Layers of the package (a module imports only from its own folder or a lower one):
 ``physics`` < ``discrete`` < ``models`` < ``solve`` < ``io`` < ``experiments`` < ``cli``.

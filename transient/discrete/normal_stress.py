@@ -48,6 +48,13 @@ def balance(nu, z, T, P):
     return tot, dtot
 
 
+#: below this ν a solve is never warm-started: z = ln(ν0 − ν) resolves ν only to ~1e-16
+#: absolutely, so a nearly empty cell (ν ~ 1e-14 at σ ~ 1e-22 Pa, a plate that has lost
+#: contact) would come out of a warm start at a different multiple of that resolution,
+#: while the cold start ends on the same one every time
+NU_WARM_MIN = 1e-4
+
+
 @jit
 def _newton_nu(lsig, T, P, z, maxit):
     """Safeguarded Newton on F(z) = ln(p_c + N_f) − ln σ from z; (z, iterations, converged)."""
@@ -80,6 +87,8 @@ def _newton_nu(lsig, T, P, z, maxit):
                 znew = 0.5 * (zlo + zhi)
         else:
             znew = 0.5 * (zlo + zhi)
+        if abs(znew - z) < 1e-14 * (1.0 + abs(z)):  # the bracket has closed
+            return znew, it + 1, True
         z = znew
     return z, maxit, False
 
@@ -104,7 +113,7 @@ def solve_nu_count(sigma, T, P, nu_guess):
     """(ν, Newton iterations) of the balance p_c(ν,T) + N_f(ν) = σ (Pa); see :func:`solve_nu_warm`."""
     lsig = math.log(sigma)
     nu0 = P[NU0]
-    if 0.0 < nu_guess < nu0:
+    if NU_WARM_MIN < nu_guess < nu0:
         z, its, conv = _newton_nu(lsig, T, P, math.log(nu0 - nu_guess), 8)
         if conv:
             return nu0 - math.exp(z), its
@@ -123,10 +132,10 @@ def solve_nu(sigma, T, P):
 @jit
 def solve_nu_warm(sigma, T, P, nu_guess):
     """ν as :func:`solve_nu`, with Newton started from ``nu_guess`` (a previous solution;
-    ignored outside (0, ν0)). The balance has one root and the iteration stops only when the
+    ignored outside (NU_WARM_MIN, ν0)). The balance has one root and the iteration stops only when the
     Newton step is below 1e-14 in ln(ν0 − ν), where it converges quadratically, so the
     answer is the cold one to round-off; a warm start that has not converged in 8 steps
-    is abandoned for the cold start."""
+    is abandoned for the cold start, and none is tried below ν = NU_WARM_MIN."""
     return solve_nu_count(sigma, T, P, nu_guess)[0]
 
 
@@ -185,5 +194,7 @@ def load_for_height(T, dm, s, P, H_target, nu):
                 snew = 0.5 * (lo + hi)
         else:
             snew = 0.5 * (lo + hi)
+        if abs(snew - s) < 1e-14 * max(1.0, abs(s)):  # the bracket has closed (e.g. at ln N = −50)
+            return snew, True
         s = snew
     return s, False

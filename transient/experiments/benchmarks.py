@@ -446,36 +446,48 @@ def explicit_steps_between(t, rho, a, b, c=RK_STABILITY):
 
 
 def whole_process(argv: list[str], repeat: int = 5, cwd=None) -> dict:
-    """Wall time (s) of ``python -m transient <argv>`` as a whole process, ``repeat`` times
-    (after one untimed warm-up run that fills the numba and bytecode caches): median,
-    minimum and all values, and the exit code of the last run."""
+    """Wall time and CPU time (user + system, s) of ``python -m transient <argv>`` as a whole
+    process, ``repeat`` times after one untimed warm-up run that fills the numba and bytecode
+    caches: medians, minima, all values, and the exit code of the last run. On a shared
+    machine the CPU time is the one to trust (the wall time also counts the other users)."""
+    import resource
     import statistics
     import subprocess
 
     cmd = [sys.executable, "-m", "transient", *argv]
     subprocess.run(cmd, cwd=cwd, capture_output=True)
-    times = []
+    walls, cpus = [], []
     rc = 0
     for _ in range(repeat):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         p = subprocess.run(cmd, cwd=cwd, capture_output=True)
-        times.append(time.perf_counter() - t0)
+        walls.append(time.perf_counter() - t0)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
         rc = p.returncode
-    return {"median": statistics.median(times), "min": min(times), "all": times, "rc": rc}
+    return {"median": statistics.median(walls), "min": min(walls), "all": walls, "cpu_median": statistics.median(cpus),
+            "cpu_min": min(cpus), "rc": rc}
 
 
-def import_time(module: str, repeat: int = 5) -> float:
-    """Median wall time (s) of ``python -c "import <module>"`` minus that of a bare
+def import_time(module: str, repeat: int = 5) -> tuple[float, float]:
+    """(wall, CPU) median time (s) of ``python -c "import <module>"`` minus that of a bare
     ``python -c pass``: the import cost of the module alone."""
+    import resource
     import statistics
     import subprocess
 
     def t(code):
-        vals = []
+        walls, cpus = [], []
         for _ in range(repeat):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-c", code], capture_output=True)
-            vals.append(time.perf_counter() - t0)
-        return statistics.median(vals)
+            walls.append(time.perf_counter() - t0)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
+        return statistics.median(walls), statistics.median(cpus)
 
-    return t(f"import {module}") - t("pass")
+    w, c = t(f"import {module}")
+    w0, c0 = t("pass")
+    return w - w0, c - c0

@@ -116,11 +116,14 @@ class ShearModel(PDEBase):
 
     def make_post_step_hook(self, state, backend="numpy"):
         """py-pde's post-step hook: ``hook(state_data, t, post_step_data)``. The default
-        does nothing and never asks for a restart."""
+        does nothing and never asks for a restart. For a compiled backend (py-pde's numba
+        solvers compile the hook and type its data) the data is a number, not a dict."""
 
         def hook(state_data, t, post_step_data):
             return state_data, post_step_data
 
+        if getattr(backend, "name", backend) not in ("numpy", None):
+            return hook, 0.0
         return hook, {"restart": False}
 
     # steady criterion ---------------------------------------------------------------

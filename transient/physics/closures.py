@@ -205,6 +205,10 @@ def _vectorize(kernel, nargs):
 
     def front(nu, *args):
         x = np.asarray(nu, dtype=float)
+        if x.ndim == 0:
+            # a scalar goes straight to the cached kernel: the array loop below is compiled
+            # anew in every process (a closure cannot be cached), ~1 s of a `steady` command
+            return float(kernel(float(x), *map(float, args)))
         pad = list(map(float, args)) + [0.0] * (5 - len(args))
         res = loop(np.atleast_1d(x), *pad)
         return float(res[0]) if x.ndim == 0 else res.reshape(x.shape)
