@@ -38,7 +38,7 @@ from ..solve.steppers import BDFSolver, CVODESolver, RadauSolver, SolverFailure
 __all__ = ["startup_pde", "rest_state", "observe", "spectral_radius", "Run", "run_bdf", "reference",
            "run_explicit", "run_pde_implicit", "run_scipy_dense", "tolerances", "row", "print_table", "fmt",
            "stiffness_profile", "explicit_steps_between", "BDFSolver", "RadauSolver", "CVODESolver",
-           "SOLVER_CLASSES", "whole_process"]
+           "SOLVER_CLASSES", "whole_process", "import_time", "StepClock"]
 
 #: method name in the tables → solver class
 SOLVER_CLASSES = {"BDF": BDFSolver, "Radau": RadauSolver, "CVODE": CVODESolver}
@@ -193,6 +193,26 @@ class WallCap(TrackerBase):
         # called by the controller right after the last step (before its statistics)
         if self.t0 is not None:
             self.t_last, self.c_last = time.perf_counter(), time.process_time()
+
+
+class StepClock(TrackerBase):
+    """CPU and wall time (s) of the stepping alone: from the tracker's one call at t_start,
+    which the controller makes after it has built (and compiled) the stepper, to finalize.
+    Serves no tracker time in between, so no solver is cut or restarted by it."""
+
+    def __init__(self, t_start: float = 0.0):
+        super().__init__(interrupts=FixedInterrupts(np.array([float(t_start)])))
+        self.c0 = self.w0 = None
+        self.cpu = self.wall = math.nan
+
+    def handle(self, field, t):
+        if self.c0 is None:
+            self.c0, self.w0 = time.process_time(), time.perf_counter()
+
+    def finalize(self, info=None):
+        if self.c0 is not None:
+            self.cpu = time.process_time() - self.c0
+            self.wall = time.perf_counter() - self.w0
 
 
 # ---------------------------------------------------------------------------------
