@@ -221,10 +221,13 @@ def main(argv=None):
                                                                          "--no-progress"]),
                             ("steady --json", ["steady", "--uL", "1.2", "--N", "1000", "--json"])):
             p = whole_process(argv, repeat=5, cwd=root)
-            print(f"whole process `python -m transient {' '.join(argv)}`: median {p['median']:.2f} s, "
-                  f"min {p['min']:.2f} s over 5 (exit {p['rc']}) [{label}]", flush=True)
-        for mod in ("transient", "transient.solve.steady", "pde", "xarray", "matplotlib.pyplot"):
-            print(f"import time of {mod}: {import_time(mod):.2f} s", flush=True)
+            print(f"whole process `python -m transient {' '.join(argv)}`: wall median {p['median']:.2f} s "
+                  f"(min {p['min']:.2f}), CPU median {p['cpu_median']:.2f} s (min {p['cpu_min']:.2f}) over 5, "
+                  f"exit {p['rc']} [{label}]", flush=True)
+        for mod in ("transient", "transient.solve.steady", "numba", "scipy.sparse.linalg", "pde", "xarray",
+                    "matplotlib.pyplot"):
+            w, c = import_time(mod)
+            print(f"import time of {mod}: wall {w:.2f} s, CPU {c:.2f} s", flush=True)
 
     print()
     print_table(rows)
