@@ -48,7 +48,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from transient.physics import params  # noqa: E402
 from transient.solve import steady  # noqa: E402
@@ -146,12 +145,12 @@ def main(argv=None):
     if a.partial:
         bench_partial()
     if a.figures:
-        sys.path.insert(0, str(ROOT / "protocols"))
-        import paper_figures
+        import subprocess
 
-        with tempfile.TemporaryDirectory() as d:
+        with tempfile.TemporaryDirectory() as d:  # a whole process, as a user runs it
             t = time.perf_counter()
-            paper_figures.main(["--outdir", d])
+            subprocess.run([sys.executable, str(ROOT / "protocols" / "paper_figures.py"), "--outdir", d], check=True,
+                           capture_output=True)
             el = time.perf_counter() - t
         flag = "ok" if el < BUDGET_FIGURES_S else "OVER"
         print(f"figure set (paper_figures.py, figs 3, 4, 5a-c, 6): {el:.1f} s wall  budget {BUDGET_FIGURES_S:g} s  {flag}")

@@ -28,14 +28,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from transient.experiments.run import run_scene  # noqa: E402
 from transient.io.scene import load_scene  # noqa: E402
