@@ -276,7 +276,7 @@ def test_steady_json_lists_branches_and_reports_the_start_up_state(capsys):
     last = res.dataset.isel(time=-1)
     # the top-level keys are the state the transient from rest settles on (smoothed signs: 1e-5)
     assert rel(r["S"], float(last.S)) < 1e-5 and rel(r["H"], float(last.H)) < 1e-5
-    assert r["branches"][r["selected_branch"]]["S"] == r["S"]
+    assert r["branches"][r["selected_branch"]]["S"] == pytest.approx(r["S"], rel=1e-13)  # warm-started solves: round-off
     assert r["branches"][r["selected_branch"]]["label"] == "bottom-slip"
 
 
@@ -286,7 +286,7 @@ def test_steady_json_unique_state_keeps_its_contract(capsys):
     r = json.loads(out)
     own = steady.solve_complete(material("glass"), 1.2, N=1000.0, points=K)
     assert r["multiple"] is False and len(r["branches"]) == 1 and r["selected_by"] == "unique stable state"
-    assert r["S"] == pytest.approx(own.S, rel=1e-12) and r["branches"][0]["S"] == r["S"]
+    assert r["S"] == pytest.approx(own.S, rel=1e-12) and r["branches"][0]["S"] == pytest.approx(r["S"], rel=1e-13)
     assert {"S", "N", "H", "M_T", "M_s", "Delta", "nu_mean", "u_L", "converged", "points", "wall"} <= set(r)
 
 

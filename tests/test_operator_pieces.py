@@ -19,7 +19,7 @@ from transient.discrete import layout as L
 from transient.discrete.normal_stress import dsigma_dnu, frictional_stress, load_for_height, solve_nu
 from transient.discrete.parameters import param_vector
 from transient.discrete.sources import cell_dissipation, cell_work, dissipation_per_mass
-from transient.discrete.walls import NWALL, W_R_ENERGY, W_R_SHEAR, W_SCALE_ENERGY, W_SCALE_SHEAR, wall_solve
+from transient.discrete.walls import NWALL, W_NU, W_R_ENERGY, W_R_SHEAR, W_SCALE_ENERGY, W_SCALE_SHEAR, wall_solve
 from transient.physics import closures as cl
 from transient.physics.params import material
 from transient.physics.switches import Physics
@@ -94,12 +94,16 @@ def test_wall_solve_satisfies_both_wall_conditions(top, physics):
     Pv = param_vector(GLASS, physics)
     U, sig, c1, c2, y1, y2 = wall_case(top, 0.0 if top else 1.2, Pv)
     res = np.empty(NWALL)
-    uw, Tw, ok = wall_solve(top, U, sig, c1, c2, y1, y2, Pv, res)
+    uw, Tw, ok = wall_solve(top, U, sig, c1, c2, y1, y2, Pv, res, np.zeros(3))  # cold
     assert ok and Tw > 0
     assert abs(res[W_R_SHEAR]) <= 1e-9 * res[W_SCALE_SHEAR]
     assert abs(res[W_R_ENERGY]) <= 1e-9 * res[W_SCALE_ENERGY]
     if not physics.wall_slip:
         assert uw == U
+    # a warm start from this answer returns it to round-off
+    res2 = np.empty(NWALL)
+    uw2, Tw2, ok2 = wall_solve(top, U, sig, c1, c2, y1, y2, Pv, res2, np.array([uw, Tw, res[W_NU]]))
+    assert ok2 and abs(uw2 - uw) <= 1e-13 * max(abs(uw), 1e-9) and abs(Tw2 / Tw - 1) < 1e-13
 
 
 def test_wall_solve_fallbacks_meet_the_conditions_where_newton_cannot():
@@ -109,7 +113,7 @@ def test_wall_solve_fallbacks_meet_the_conditions_where_newton_cannot():
     c1[1], c2[1] = 1e-9, 1e-6  # a cold wall cell under a hotter interior
     c1[2], c2[2] = solve_nu(sig, c1[1], P), solve_nu(sig, c2[1], P)
     res = np.empty(NWALL)
-    uw, Tw, ok = wall_solve(False, U, sig, c1, c2, y1, y2, P, res)
+    uw, Tw, ok = wall_solve(False, U, sig, c1, c2, y1, y2, P, res, np.zeros(3))
     assert ok
     assert abs(res[W_R_SHEAR]) <= 1e-9 * res[W_SCALE_SHEAR]
     assert abs(res[W_R_ENERGY]) <= 1e-9 * res[W_SCALE_ENERGY]

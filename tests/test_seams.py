@@ -3,8 +3,9 @@ rates, and every solver path integrates the same equations.
 
 * ``evaluate``, py-pde's ``evolution_rate``, the compiled ``rhs_function`` (py-pde's numba
   backend) and the flattened ``ode_functions`` of the implicit steppers agree bit for bit
-  on the same states, for complete shearing in load and volume mode and for a shear layer
-  over a locked layer;
+  on the same states, for complete shearing in load mode and for a shear layer over a
+  locked layer (in volume mode to the round-off of the stresses: the load iteration is
+  warm-started from the last N);
 * py-pde's explicit adaptive Runge–Kutta solver and our implicit BDF reach the same state
   over a stretch of a run (the explicit path is the independent check of the stepper).
 """
@@ -36,20 +37,30 @@ def test_every_way_of_asking_for_the_rates_agrees(sets):
     t = 0.31
     ev = eq.evaluate(st.data, t)
     assert ev.ok
+    # in volume mode the load iteration starts from the last evaluation's N (warm), and the
+    # momentum rates are differences of stresses ~ N: equal to the round-off of the stresses
+    tol_u = 0.0 if eq.mode == "load" else 1e-13 * np.max(np.abs(ev.diag.tau)) / (sc.material.M_T / K)
+    tol_T = 0.0 if eq.mode == "load" else 1e-9 * np.max(np.abs(ev.rates[1]))
+
+    def same(a, b):
+        a, b = np.asarray(a).reshape(2, K), np.asarray(b).reshape(2, K)
+        np.testing.assert_allclose(a[0], b[0], rtol=0, atol=tol_u)
+        np.testing.assert_allclose(a[1], b[1], rtol=0, atol=tol_T)
+
     via_pde = eq.evolution_rate(st, t)
     assert isinstance(via_pde, FieldCollection)
-    np.testing.assert_array_equal(via_pde.data, ev.rates)
+    same(via_pde.data, ev.rates)
     fun, jac = eq.ode_functions(K)
     y = np.concatenate([st.data.ravel(), eq.get_extra()])
     flat = fun(t, y)
-    np.testing.assert_array_equal(flat[:2 * K], ev.rates.ravel())
+    same(flat[:2 * K], ev.rates)
     if eq.n_extra:
         assert flat[2 * K] == ev.diag.M_s_dot
         with pytest.raises(NotImplementedError, match="bdf"):
             eq.make_evolution_rate(st, "numba")
     else:
         rhs = eq.rhs_function()
-        np.testing.assert_array_equal(rhs(st.data, t), ev.rates)
+        same(rhs(st.data, t), ev.rates)
     # the Jacobian is the derivative of fun: a directional difference agrees with it
     J = jac(t, y)
     J = J.toarray() if hasattr(J, "toarray") else np.asarray(J)

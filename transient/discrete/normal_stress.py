@@ -20,8 +20,8 @@ from .layout import (FR, MONSET, NEXP, NU0, NUMIN, RHO, ETA, GRAV, SW_FRICTION)
 def balance(nu, z, T, P):
     """(p_c + N_f, ∂(p_c + N_f)/∂ν) in Pa at ν and z = ln(ν0 − ν), T in m²/s².
 
-    One fused evaluation: the cube root of g0 once, and N_f = Fr e^{−n z} (× the onset
-    factor) without a logarithm, since z already is ln(ν0 − ν); the derivative reuses both.
+    One fused evaluation: the cube root of g0 once, and N_f = exp(ln Fr − n z) (× the onset
+    factor) from z = ln(ν0 − ν) directly; the derivative reuses both.
     The same formulas as closures.f1_s/df1_s/Nf_s/dNf_s (equal to round-off)."""
     nu0 = P[NU0]
     rho = P[RHO]
@@ -42,7 +42,8 @@ def balance(nu, z, T, P):
                 tot += nf
                 dtot += nf * (n / (nu0 - nu) + m / (nu - numin))
         else:
-            nf = fr * math.exp(-n * z)
+            # in logs: Fr e^{−n z} overflows for a small Fr and n = 80 (e^{−n z} > 1e308)
+            nf = math.exp(math.log(fr) - n * z)
             tot += nf
             dtot += nf * n / (nu0 - nu)
     return tot, dtot
