@@ -84,18 +84,14 @@ from pathlib import Path
 import numpy as np
 
 from ..io.scene import RANGES, load_scene
+from ..models.variables import VARIABLES
 from ..physics.params import PARAMETER_DOC, ParameterError
 
 KINDS = ("transient", "steady")
 FINAL = ("S", "N", "H", "u_L", "M_s", "Delta")
 #: final quantities: name -> (units, long name)
 FINAL_ATTRS = {
-    "S": ("Pa", "final shear stress on the upper plate"),
-    "N": ("Pa", "final normal load on the upper plate"),
-    "H": ("m", "final height of the sample"),
-    "u_L": ("m s-1", "final lower-plate speed"),
-    "M_s": ("kg m-2", "final shearing mass per unit area"),
-    "Delta": ("m", "final shear-layer thickness"),
+    **{k: (VARIABLES[k].units, "final " + VARIABLES[k].long_name) for k in FINAL},
     "t_final": ("s", "simulated time at the end of the run"),
     "t_settled": ("s", "time at which the steady criterion held (NaN: it did not)"),
     "wall_time": ("s", "wall time of the run on its worker"),
