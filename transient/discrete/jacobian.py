@@ -120,14 +120,15 @@ def block_to_banded(J: np.ndarray) -> np.ndarray:
 
 
 def block_to_sparse(J: np.ndarray):
-    """scipy.sparse CSC matrix of the block order x = [u0 … u_{K−1}, w0 … w_{K−1}]."""
+    """scipy.sparse CSC matrix of the block order x = [u0 … u_{K−1}, w0 … w_{K−1}, …] from the
+    blocks J[vi, vj, i, k] = ∂F_vi[i]/∂x_vj[i+k−1] of any number of variables per cell."""
     import scipy.sparse as sp
 
-    K = J.shape[2]
+    nv, K = J.shape[0], J.shape[2]
     rows, cols, vals = [], [], []
     i = np.arange(K)
-    for vi in range(2):
-        for vj in range(2):
+    for vi in range(nv):
+        for vj in range(nv):
             for k in range(3):
                 j = i + k - 1
                 m = (j >= 0) & (j < K)
@@ -135,7 +136,7 @@ def block_to_sparse(J: np.ndarray):
                 cols.append(vj * K + j[m])
                 vals.append(J[vi, vj, i[m], k])
     return sp.csc_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(2 * K, 2 * K)
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nv * K, nv * K)
     )
 
 

@@ -84,66 +84,23 @@ def add_remap(u, T, dm, Mdot, Ub, Tin, du, dw):
 
 
 @jit
-def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
-    """Rates du/dt (m/s²) and d(ln T)/dt (1/s) of all cells; diagnostics into D.
-
-    u, w: cell velocities (m/s) and ln T; dm: cell mass (kg/m²); N: load on the upper
-    plate (Pa; in volume mode only the start of the iteration for N); Ndot: dN/dt (Pa/s,
-    load mode); Ub, Ut: lower- and upper-wall velocities (m/s). Returns False if a wall or
-    the volume constraint could not be solved (then the rates are not to be trusted).
-
-    Mdot (kg m⁻² s⁻¹): rate of change of the layer's mass when its lower wall is the
-    surface of a locked layer (yield > 0, redeposition < 0). The cells then stretch with
-    the layer (cell f's lower face moves with ξ_f = f/K of the mass), and the mass that
-    crosses the moving faces carries its u and T with it (first-order upwind; material
-    that yields enters at the lower-wall speed Ub with temperature Tin, m²/s²). This remap
-    term vanishes in every steady state.
-    """
+def face_fluxes(u, T, nu, dm, Ub, Ut, sig_top, sig_bottom, P, D):
+    """Shear stress, PT flux and shear rate at every face, and the collisional work and
+    dissipation of every cell, of cells with velocities u (m/s), temperatures T (m²/s²),
+    solids fractions nu and mass dm (kg/m²); Ub, Ut: lower- and upper-wall velocities (m/s);
+    sig_top, sig_bottom: the normal stress (Pa) at which the wall values ν_w are solved.
+    Writes the rows R_TAU, R_TAUF, R_Q, R_GAMMA (faces), R_HEAT, R_DISS (cells, W/m²) and
+    the wall scalars of D; returns False if a wall solve did not converge. Shared by the
+    quasi-static operator (:func:`evaluate`) and the one with vertical inertia
+    (:mod:`transient.discrete.inertial`), which differ only in where ν comes from."""
     K = u.size
-    for j in range(K):
-        if not (math.isfinite(u[j]) and math.isfinite(w[j])):
-            # a trial state of the stepper left the finite numbers: fail at once instead of
-            # letting every iteration below run to its limit
-            for i in range(K):
-                du[i] = math.nan
-                dw[i] = math.nan
-            return False
     rho = P[RHO]
     d = P[DIAM]
     eta = P[ETA]
     nu0 = P[NU0]
     alpha = P[ALPHA]
-    g = P[GRAV]
     Tf = P[TFLOOR]
     sinphi = P[SINPHI]
-    nu = D[R_NU]
-    T = D[R_T]
-    for j in range(K):
-        T[j] = math.exp(w[j])
-    ok = True
-    M = dm * K
-    if P[MODE_VOLUME] > 0.5:
-        # N such that the cells fill H_target; started from the last evaluation's N
-        s0 = math.log(P[N_LAST]) if P[N_LAST] > 0.0 else math.log(max(N, 1e-3))
-        lN, conv = load_for_height(T[:K], dm, s0, P, P[H_TARGET], nu)
-        N = math.exp(lN)
-        P[N_LAST] = N
-        if not conv:
-            ok = False
-        for j in range(K):
-            D[R_SIGKEY, j] = -1.0  # ν now belongs to the iteration's last N, not to a key
-    # ν from the balance: kept exactly where (σ, T) is bitwise that of its last solve (so a
-    # difference Jacobian sees no noise from the ν solves of the cells it does not perturb),
-    # otherwise solved from this work array's previous ν (the last evaluation's, which most
-    # evaluations are near; the same root to a few ulps)
-    sigk = D[R_SIGKEY]
-    tk = D[R_TKEY]
-    for j in range(K):
-        sig_j = N + g * (j + 0.5) * dm
-        if not (sigk[j] == sig_j and tk[j] == T[j] and 0.0 < nu[j] < nu0):
-            nu[j] = solve_nu_warm(sig_j, T[j], P, nu[j])
-            sigk[j] = sig_j
-            tk[j] = T[j]
     tau = D[R_TAU]
     q = D[R_Q]
     heat = D[R_HEAT]
@@ -175,11 +132,12 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     c2 = np.empty(3)
     guess = np.empty(3)
     S = D[R_SCAL]
+    ok = True
     for top in (True, False):
         if top:
-            i1, i2, U, sig = 0, 1, Ut, N
+            i1, i2, U, sig = 0, 1, Ut, sig_top
         else:
-            i1, i2, U, sig = K - 1, K - 2, Ub, N + g * M
+            i1, i2, U, sig = K - 1, K - 2, Ub, sig_bottom
         c1[0] = u[i1]
         c1[1] = T[i1]
         c1[2] = nu[i1]
@@ -226,6 +184,73 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     for j in range(K):
         heat[j] = cell_work(j, K, pf, gam, nu, T, dm, P)
         ecell[j] = dissipation_per_mass(nu[j], T[j], P)
+    for j in range(K):
+        D[R_DISS, j] = dm * cell_dissipation(j, K, ecell, ediss, P)
+    return ok
+
+
+@jit
+def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
+    """Rates du/dt (m/s²) and d(ln T)/dt (1/s) of all cells; diagnostics into D.
+
+    u, w: cell velocities (m/s) and ln T; dm: cell mass (kg/m²); N: load on the upper
+    plate (Pa; in volume mode only the start of the iteration for N); Ndot: dN/dt (Pa/s,
+    load mode); Ub, Ut: lower- and upper-wall velocities (m/s). Returns False if a wall or
+    the volume constraint could not be solved (then the rates are not to be trusted).
+
+    Mdot (kg m⁻² s⁻¹): rate of change of the layer's mass when its lower wall is the
+    surface of a locked layer (yield > 0, redeposition < 0). The cells then stretch with
+    the layer (cell f's lower face moves with ξ_f = f/K of the mass), and the mass that
+    crosses the moving faces carries its u and T with it (first-order upwind; material
+    that yields enters at the lower-wall speed Ub with temperature Tin, m²/s²). This remap
+    term vanishes in every steady state.
+    """
+    K = u.size
+    for j in range(K):
+        if not (math.isfinite(u[j]) and math.isfinite(w[j])):
+            # a trial state of the stepper left the finite numbers: fail at once instead of
+            # letting every iteration below run to its limit
+            for i in range(K):
+                du[i] = math.nan
+                dw[i] = math.nan
+            return False
+    rho = P[RHO]
+    eta = P[ETA]
+    nu0 = P[NU0]
+    g = P[GRAV]
+    nu = D[R_NU]
+    T = D[R_T]
+    for j in range(K):
+        T[j] = math.exp(w[j])
+    ok = True
+    M = dm * K
+    if P[MODE_VOLUME] > 0.5:
+        # N such that the cells fill H_target; started from the last evaluation's N
+        s0 = math.log(P[N_LAST]) if P[N_LAST] > 0.0 else math.log(max(N, 1e-3))
+        lN, conv = load_for_height(T[:K], dm, s0, P, P[H_TARGET], nu)
+        N = math.exp(lN)
+        P[N_LAST] = N
+        if not conv:
+            ok = False
+        for j in range(K):
+            D[R_SIGKEY, j] = -1.0  # ν now belongs to the iteration's last N, not to a key
+    # ν from the balance: kept exactly where (σ, T) is bitwise that of its last solve (so a
+    # difference Jacobian sees no noise from the ν solves of the cells it does not perturb),
+    # otherwise solved from this work array's previous ν (the last evaluation's, which most
+    # evaluations are near; the same root to a few ulps)
+    sigk = D[R_SIGKEY]
+    tk = D[R_TKEY]
+    for j in range(K):
+        sig_j = N + g * (j + 0.5) * dm
+        if not (sigk[j] == sig_j and tk[j] == T[j] and 0.0 < nu[j] < nu0):
+            nu[j] = solve_nu_warm(sig_j, T[j], P, nu[j])
+            sigk[j] = sig_j
+            tk[j] = T[j]
+    ok = face_fluxes(u, T, nu, dm, Ub, Ut, N, N + g * M, P, D) and ok
+    tau = D[R_TAU]
+    q = D[R_Q]
+    heat = D[R_HEAT]
+    S = D[R_SCAL]
     # cell balances
     dsig = np.empty(K)  # ∂σ/∂ν per cell (Pa)
     fr1c = np.empty(K)  # ρ_p f1 per cell (kg/m³): p_c = ρ_p f1 T
@@ -235,10 +260,8 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     for j in range(K):
         nj = nu[j]
         Tj = T[j]
-        sT = math.sqrt(Tj + Tf)
         du[j] = (tau[j] - tau[j + 1]) / dm
-        diss = dm * cell_dissipation(j, K, ecell, ediss, P)
-        D[R_DISS, j] = diss
+        diss = D[R_DISS, j]
         E = q[j + 1] - q[j] + heat[j] - diss
         fr1 = rho * f1_s(nj, eta, nu0)
         pc = fr1 * Tj

@@ -55,6 +55,7 @@ class Case:
     nu1: float | None = None
     quick: bool = False
     expect: str = "settled"
+    plate_mass: float = 0.0  # kg/m², the upper plate's mass (with physics.vertical_inertia)
 
     @property
     def slug(self) -> str:
@@ -88,6 +89,11 @@ CASES = [
     Case("u_L jump 0 -> 5 m/s at t = 0", u=[[0.0, 0.0], [0.0, 5.0]], quick=True),
     Case("N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]], quick=True),
     Case("N jump /10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 100.0]]),
+    # vertical inertia: the load step sends a compaction wave through the layer (docs/model.md §12)
+    Case("inertia: N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]],
+         phys={"vertical_inertia": True}, quick=True),
+    Case("inertia, plate 10 kg/m2: N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]],
+         phys={"vertical_inertia": True}, plate_mass=10.0),
     Case("T0 at the floor (T_floor)", T0=-1.0, quick=True),
     Case("glass-fr100", preset="glass-fr100"),
     # with a locked layer (overconsolidated unless stated)
@@ -123,6 +129,8 @@ def case_scene(c: Case, K: int):
         mat["M_T"] = material(c.preset).M_T * c.M_factor
     lines = ["[material]", f'preset = "{c.preset}"'] + [f"{k} = {_toml(v)}" for k, v in mat.items()]
     lines += ["[cell]", 'mode = "load"', f"N = {_toml(c.N if isinstance(c.N, (int, float)) else c.N[0][1])}"]
+    if c.plate_mass:
+        lines.append(f"plate_mass = {_toml(c.plate_mass)}")
     lines += ["[initial]", 'state = "rest"', f'preparation = "{c.prep}"']
     if c.T0 > 0:
         lines.append(f"T = {_toml(c.T0)}")
@@ -140,12 +148,19 @@ def case_scene(c: Case, K: int):
 
 
 def budget_residuals(last) -> tuple[float, float]:
-    """Momentum and PT-energy budget residuals of a record, relative to their largest term."""
+    """Momentum and PT-energy budget residuals of a settled record, relative to their largest
+    term: each side of the budget must vanish. With vertical inertia the vertical momentum
+    budget (dP_y/dt = N_lower − N − W_y) counts in the first, the bulk-viscous heating in the second."""
     F = max(abs(float(last.F_lower)), abs(float(last.F_upper)), 1e-300)
     res_P = max(abs(float(last.dPdt)), abs(float(last.F_lower + last.F_upper))) / F
-    terms = ("Q_heat", "Q_diss", "q_lower", "q_upper", "Q_comp")
+    if "dPydt" in last:
+        Fy = max(abs(float(last.N_lower)), abs(float(last.N)), abs(float(last.W_y)), 1e-300)
+        res_P = max(res_P, abs(float(last.dPydt)) / Fy, abs(float(last.N_lower - last.N - last.W_y)) / Fy)
+    terms = ("Q_heat", "Q_diss", "q_lower", "q_upper", "Q_comp") + (("Q_bulk",) if "Q_bulk" in last else ())
     E = max(max(abs(float(last[k])) for k in terms), 1e-300)
     src = float(last.Q_heat - last.Q_diss + last.Q_comp + last.q_lower + last.q_upper)
+    if "Q_bulk" in last:
+        src += float(last.Q_bulk)
     res_E = max(abs(float(last.dEdt)), abs(src)) / E
     return res_P, res_E
 
@@ -186,7 +201,8 @@ def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = Path("
     row["S"], row["H"] = float(last.S), float(last.H)
     row["budget_P"], row["budget_E"] = budget_residuals(last)
     mat, ph = sc.material, sc.physics
-    uL, N = c.final(c.u), c.final(c.N)
+    # the plate's weight adds to the load on the sample (plate_mass = 0: nothing)
+    uL, N = c.final(c.u), c.final(c.N) + sc.plate_weight
     msg = ""
     try:
         if c.prep == "none":

@@ -32,6 +32,7 @@ from ..io import netcdf
 from ..io.scene import Scene, load_scene
 from ..models.base import ShearModel
 from ..models.bins import LockedLayer
+from ..models.inertial import InertialShearPDE
 from ..models.locked import LockedLayerPDE
 from ..models.shear import GranularShearPDE
 from ..physics.params import ParameterError
@@ -70,8 +71,13 @@ class RunResult:
 
 
 def make_model(scene: Scene) -> ShearModel:
-    """The model of a scene: complete shearing, or a shear layer over a locked layer."""
+    """The model of a scene: complete shearing (quasi-static or with vertical inertia), or a
+    shear layer over a locked layer."""
     m = scene.material
+    if scene.physics.vertical_inertia:
+        r = scene.data["run"]
+        return InertialShearPDE(m, scene.physics, M=m.M_T, u_L=scene.u_L, N=scene.N, plate_mass=scene.plate_mass,
+                                atol_v=float(r["atol_u"]), atol_z=float(r["atol_lnT"]))
     if scene.preparation == "none":
         return GranularShearPDE(m, scene.physics, M=m.M_T, u_L=scene.u_L, N=scene.N, mode=scene.mode,
                                 H_target=scene.H_target)
@@ -88,7 +94,8 @@ def initial_state(scene: Scene, eq: ShearModel, grid):
     if ini["state"] == "rest":
         return eq.state(grid, np.zeros(K), np.full(K, float(ini["T"])))
     ph = scene.physics.replace(eps_shear=0.0, eps_slip=0.0)
-    kw = {"H": scene.H_target} if scene.mode == "volume" else {"N": scene.N(0.0)}
+    # in load mode the plate's weight (0 for a massless plate) adds to the load on the sample
+    kw = {"H": scene.H_target} if scene.mode == "volume" else {"N": scene.N(0.0) + scene.plate_weight}
     r = steady.solve_layer(scene.material, scene.u_L(0.0), M=eq.M, points=K, physics=ph, **kw)
     return eq.state(grid, r.u, r.T)
 
@@ -128,10 +135,11 @@ class Run:
         run = scene.data["run"]
         self.K = int(run["points"])
         self.eq = make_model(scene)
-        if run["solver"] == "explicit" and self.eq.n_extra:
-            raise ParameterError("parameter 'run.solver' = 'explicit' cannot integrate a locked layer (its mass is "
-                                 "an extra unknown); use 'bdf', 'radau' or 'cvode'")
         self.grid = self.eq.grid(self.K)
+        if run["solver"] == "explicit" and self.eq.n_extra:
+            raise ParameterError(f"parameter 'run.solver' = 'explicit' cannot integrate extra unknowns ("
+                                 f"{self.eq.extra_names[0]}, ...: a locked layer's mass, the vertical state of "
+                                 f"vertical inertia); use 'bdf', 'radau' or 'cvode'")
         self.t0 = 0.0
         if old is not None:
             if old.sizes["cell"] != self.K:

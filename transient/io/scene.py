@@ -3,7 +3,9 @@
     [material]   preset = "glass" | "polystyrene" | "glass-fr100" | "polystyrene-fr100" | "glass-fig6"
                  and any parameter of transient.physics.params.Material as an override (e_w = 0.9, …)
     [cell]       mode = "load" | "volume";  N = load in Pa (load mode; first guess in volume mode);
-                 H = height in m, or nu_mean = mean solids fraction (volume mode)
+                 H = height in m, or nu_mean = mean solids fraction (volume mode);
+                 plate_mass = mass of the upper plate per area, kg/m² (0: massless; needs
+                 physics.vertical_inertia = true, and N is then the load besides its weight)
     [initial]    state = "rest" | "steady";  T = granular temperature at rest, m²/s² (default 1e-8)
                  ("steady": the steady solver's solution at u_L(0), N(0));
                  preparation = "none" (complete shearing) | "overconsolidated" | "loose" |
@@ -17,6 +19,9 @@
                  T_floor (m²/s²), eps_shear (1/s), eps_slip (m/s);
                  yield_time (s, 0.01), seed (fraction of M_T, 2e-3): interface law of partial shearing
                  source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
+                 vertical_inertia = true|false (false): the vertical momentum balance in time
+                 (compaction and dilation waves; load mode, complete shearing; the tolerances
+                 atol_u and atol_lnT then also apply to v and to ln(nu0 - nu))
     [run]        until = "steady" | time in s;  t_max = cap in s when until = "steady" (60);
                  points = cells (64, 3 … 2048);  solver = "bdf" | "radau" | "cvode" | "explicit";
                  rtol (1e-6), atol_u (m/s, 1e-8), atol_lnT (1e-6);
@@ -66,7 +71,7 @@ DEFAULTS: dict = {
 
 ALLOWED = {
     "material": None,  # checked by Material
-    "cell": {"mode", "N", "H", "nu_mean"},
+    "cell": {"mode", "N", "H", "nu_mean", "plate_mass"},
     "initial": {"state", "T", "preparation", "nu1", "profile", "bins"},
     "history": {"u_L", "N"},
     "physics": set(Physics.__dataclass_fields__),
@@ -78,6 +83,7 @@ ALLOWED = {
 RANGES = {
     ("cell", "N"): (0.0, 1e9, False, True, "Pa"),
     ("cell", "H"): (0.0, 1e3, False, True, "m"),
+    ("cell", "plate_mass"): (0.0, 1e6, True, True, "kg m-2"),
     ("initial", "T"): (0.0, 1e6, False, True, "m2 s-2"),
     ("initial", "bins"): (10, 1_000_000, True, True, ""),
     ("run", "until"): (0.0, 1e9, False, True, "s"),
@@ -225,6 +231,18 @@ class Scene:
             if not nu1 < nc:
                 raise ParameterError(f"parameter 'initial.nu1' = {nu1!r} is not loose: it must be below the critical "
                                      f"density {nc:.4f} under the load N(0) at the upper plate")
+        if self.physics.vertical_inertia:
+            if self.mode != "load":
+                raise ParameterError("physics.vertical_inertia = true needs cell.mode = 'load' (a fixed upper plate with "
+                                     "vertical inertia is not implemented)")
+            if i["preparation"] != "none":
+                raise ParameterError(f"physics.vertical_inertia = true with initial.preparation = "
+                                     f"'{i['preparation']}' is not implemented: vertical inertia needs complete "
+                                     f"shearing (preparation = 'none')")
+        elif self.plate_mass > 0:
+            raise ParameterError(f"parameter 'cell.plate_mass' = {self.plate_mass!r} kg m-2 needs "
+                                 f"physics.vertical_inertia = true (without inertia the plate's weight is part of "
+                                 f"the load: add plate_mass g to cell.N instead)")
         r = d["run"]
         if r["solver"] not in SOLVERS:
             raise ParameterError(f"parameter 'run.solver' = {r['solver']!r} is not one of {', '.join(SOLVERS)}")
@@ -237,6 +255,16 @@ class Scene:
     @property
     def mode(self) -> str:
         return self.data["cell"]["mode"]
+
+    @property
+    def plate_mass(self) -> float:
+        """Mass of the upper plate per unit area (kg/m²; 0: massless)."""
+        return float(self.data["cell"].get("plate_mass", 0.0))
+
+    @property
+    def plate_weight(self) -> float:
+        """Weight of the upper plate per unit area (Pa): what it adds to the load N on the sample at rest."""
+        return self.plate_mass * (self.material.g if self.physics.gravity else 0.0)
 
     @property
     def H_target(self) -> float | None:

@@ -10,7 +10,8 @@ What a model provides:
 
 * ``evaluate(data, t, extra)`` → :class:`Evaluation` (rates, named diagnostics, ok);
 * ``ode_functions(K)`` → ``(fun, jac)`` of the flattened ODE for scipy's steppers (NaN
-  rates where the operator failed, so that a stepper shortens its step);
+  rates where the operator failed, so that a stepper shortens its step), and
+  ``jacobian_sparsity(K)``, the pattern of jac (None: dense);
 * ``make_post_step_hook`` where a model needs bookkeeping between steps (py-pde's hook,
   called by every solver after an accepted step; a model without it has none): it sets
   ``post_step_data["restart"]`` when the right-hand side changed discontinuously, so that
@@ -56,6 +57,9 @@ class ShearModel(PDEBase):
     explicit_time_dependence = True
     check_implementation = False
     extra_names: tuple[str, ...] = ()
+    #: how many of the extra unknowns are blocks of one value per cell, stored first (the
+    #: CVODE stepper interleaves them with the fields to keep the Jacobian banded)
+    cell_blocks: int = 0
 
     def __init__(self, mat: Material, physics: Physics, u_L: History, N: History, mode: str = "load"):
         super().__init__()
@@ -114,6 +118,16 @@ class ShearModel(PDEBase):
     def ode_functions(self, K: int):
         """(fun, jac) of the flattened ODE for scipy's implicit steppers (see module docstring)."""
         raise NotImplementedError
+
+    def jacobian_sparsity(self, K: int):
+        """Structural pattern of the Jacobian of ``ode_functions(K)`` (scipy.sparse, in the
+        order of y), or None where it is dense: block-tridiagonal in load mode without extra
+        unknowns (each cell couples to its two neighbours), dense otherwise."""
+        if self.n_extra == 0 and self.mode == "load":
+            from ..discrete.jacobian import sparsity_pattern
+
+            return sparsity_pattern(K)
+        return None
 
     # steady criterion ---------------------------------------------------------------
     def steady_quantities(self, ev: Evaluation, t: float) -> tuple[np.ndarray, np.ndarray]:

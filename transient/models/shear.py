@@ -138,20 +138,25 @@ class GranularShearPDE(ShearModel):
     def records(self, times, states, extras, snapshots):
         rows = []
         for t, s in zip(times, states):
-            K = s.shape[1]
-            dm = self.M / K
             ev = self.evaluate(s, t)
-            r = layer_record(self, ev, s, t, dm)
-            r.update(fixed_mass_budgets(ev, s, dm))
-            gam = np.abs(ev.diag.dudy)
-            locked = (gam[:-1] < self.lock_rate) & (gam[1:] < self.lock_rate)
-            r["state_locked"] = locked.astype(float)
-            r["M_s"] = dm * np.count_nonzero(~locked)
-            r["Delta"] = float(np.sum(dm / (self.mat.rho_p * ev.diag.nu[~locked])))
-            if self.mode == "volume":
-                r["gap"] = self.H_target - r["H"]
-            rows.append(r)
+            rows.append(self.layer_row(ev, s, t))
         return stack(rows, self.output_variables())
+
+    def layer_row(self, ev: Evaluation, s: np.ndarray, t: float) -> dict:
+        """The output variables of one record of the layer (state s (2, K) at t in s, its
+        evaluation ev): profiles, series, the x-momentum and PT-energy budgets, the locked cells."""
+        K = s.shape[1]
+        dm = self.M / K
+        r = layer_record(self, ev, s, t, dm)
+        r.update(fixed_mass_budgets(ev, s, dm))
+        gam = np.abs(ev.diag.dudy)
+        locked = (gam[:-1] < self.lock_rate) & (gam[1:] < self.lock_rate)
+        r["state_locked"] = locked.astype(float)
+        r["M_s"] = dm * np.count_nonzero(~locked)
+        r["Delta"] = float(np.sum(dm / (self.mat.rho_p * ev.diag.nu[~locked])))
+        if self.mode == "volume":
+            r["gap"] = self.H_target - r["H"]
+        return r
 
     def stuck_walls(self, rec: dict) -> list[str]:
         """Walls that do not slide in a record: slip below 100 ε_slip, where the smoothed

@@ -27,8 +27,10 @@ class Var(NamedTuple):
 
 
 _MOM = "dPdt = F_lower + F_upper (+ P_remap with a locked layer), exact to round-off at every record"
-_ENE = ("dEdt = Q_heat - Q_diss + Q_comp + q_lower + q_upper (+ E_remap with a locked layer), exact to "
-        "round-off at every record")
+_ENE = ("dEdt = Q_heat - Q_diss + Q_comp + q_lower + q_upper (+ E_remap with a locked layer, + Q_bulk with "
+        "vertical inertia), exact to round-off at every record")
+_VMOM = "dPydt = N_lower - N - W_y, exact to round-off at every record"
+_KIN = "dKydt = W_normal - Q_bulk + W_load + W_gravity, exact to round-off at every record"
 
 VARIABLES: dict[str, Var] = {
     # series
@@ -58,6 +60,21 @@ VARIABLES: dict[str, Var] = {
     "q_lower": Var("W m-2", "PT flux from the lower wall of the shear layer into it (the lower plate, or the "
                             "locked layer)", group="budget"),
     "q_upper": Var("W m-2", "PT flux from the upper wall into the sample", group="budget"),
+    # with vertical inertia
+    "V": Var("m s-1", "vertical velocity of the upper plate, dH/dt"),
+    "N_lower": Var("Pa", "normal stress on the lower plate"),
+    "P_y": Var("kg m-1 s-1", "vertical momentum per unit area of the sample and the upper plate", group="budget"),
+    "dPydt": Var("Pa", "time derivative of P_y", group="budget", comment=_VMOM),
+    "W_y": Var("Pa", "weight per unit area of the sample and the upper plate, (M_T + plate_mass) g", group="budget"),
+    "Q_bulk": Var("W m-2", "bulk-viscous heating (eta mu_b + 4/3 mu_c)(dv/dy)^2 (PT source)", group="budget"),
+    "K_y": Var("J m-2", "kinetic energy per unit area of the vertical motion of the sample and the upper plate",
+               group="budget"),
+    "dKydt": Var("W m-2", "time derivative of K_y", group="budget", comment=_KIN),
+    "W_normal": Var("W m-2", "power of the rate-independent normal stress p_c + N_f on the expansion of the sample",
+                    group="budget"),
+    "W_load": Var("W m-2", "power of the load on the upper plate, -N V", group="budget"),
+    "W_gravity": Var("W m-2", "power of gravity on the vertical motion of the sample and the upper plate, -g P_y",
+                     group="budget"),
     # with a locked layer
     "M_s_dot": Var("kg m-2 s-1", "rate of change of the shear-layer mass M_layer (yield > 0, redeposition < 0)",
                    group="budget"),
@@ -81,11 +98,14 @@ VARIABLES: dict[str, Var] = {
     # profiles
     "u": Var("m s-1", "velocity", ("cell",), "state"),
     "lnT": Var("1", "natural log of T in m2 s-2 (integrated state)", ("cell",), "state"),
+    "ln_dnu": Var("1", "natural log of nu0 - nu (integrated state with vertical inertia)", ("cell",), "state"),
+    "v": Var("m s-1", "vertical velocity at the cell faces (face 0 the upper plate, the last face the lower plate, at "
+                      "rest)", ("face",), "state"),
     "T": Var("m2 s-2", "granular temperature", ("cell",), "profile"),
     "nu": Var("1", "solids fraction", ("cell",), "profile"),
     "p_c": Var("Pa", "collisional pressure", ("cell",), "profile"),
     "N_f": Var("Pa", "frictional normal stress", ("cell",), "profile"),
-    "sigma_yy": Var("Pa", "total normal stress", ("cell",), "profile"),
+    "sigma_yy": Var("Pa", "total normal stress (compressive positive)", ("cell",), "profile"),
     "tau": Var("Pa", "shear stress tau_xy (negative in forward shear)", ("face",), "profile"),
     "tau_c": Var("Pa", "collisional part of tau_xy, mu_c du/dy", ("face",), "profile"),
     "tau_f": Var("Pa", "frictional part of tau_xy, N_f sin(phi) sgn(du/dy)", ("face",), "profile"),

@@ -145,6 +145,14 @@ def df5_s(nu, eta, nu0):
 
 
 @jit
+def fzeta_s(nu, eta, alpha, nu0):
+    """Longitudinal (bulk + 4/3 shear) viscosity of the normal stress, dimensionless:
+    ζ = η μ_b + (4/3) μ_c = ρ_p d √T fζ, fζ = η 8 ν² g0/(3√π) + (4/3) f2, with
+    μ_b = (256/5π) μ ν² g0 = (8/(3√π)) ρ_p d √T ν² g0 (docs/model.md §2.2, §13)."""
+    return 8.0 * eta * nu * nu * g0_s(nu, nu0) / (3.0 * SQRT_PI) + 4.0 / 3.0 * f2_s(nu, eta, alpha, nu0)
+
+
+@jit
 def transport_s(nu, eta, alpha, nu0):
     """(f2, f3, f4) at ν in one evaluation: g0 and dg0/dν (one cube root) shared by the
     three; the same formulas as f2_s, f3_s, f4_s (equal to round-off). For the face
@@ -231,6 +239,7 @@ f4 = _vectorize(f4_s, 3)
 df4 = _vectorize(df4_s, 3)
 f5 = _vectorize(f5_s, 3)
 df5 = _vectorize(df5_s, 3)
+fzeta = _vectorize(fzeta_s, 4)
 Nf = _vectorize(Nf_s, 6)
 dNf = _vectorize(dNf_s, 6)
 
@@ -241,6 +250,7 @@ f3.__doc__ = "f3(nu, eta, nu0): PT conductivity kappa = rho_p d sqrt(T) f3."
 f4.__doc__ = "f4(nu, eta, nu0): grad-nu PT flux coefficient, q = -kappa dT/dy - rho_p d T^1.5 f4 dnu/dy."
 f5.__doc__ = "f5(nu, eta, nu0): dissipation I = rho_p f5 T^1.5 / d."
 Nf.__doc__ = "Nf(nu, Fr, n, nu0, nu_min, m_onset): frictional normal stress in Pa."
+fzeta.__doc__ = "fzeta(nu, eta, alpha, nu0): longitudinal viscosity eta mu_b + 4/3 mu_c = rho_p d sqrt(T) fzeta."
 
 
 def f6(nu, eta, nu0):

@@ -30,6 +30,12 @@ class Physics:
     eps_shear (1/s), eps_slip (m/s):
         widths of the smoothed Coulomb sign in the bulk and at the walls; 0 selects the
         physical branch of steady forward shear (used by the steady solver).
+    vertical_inertia:
+        off (default): the vertical momentum is quasi-static, ν follows from the
+        normal-stress balance p_c + N_f = N + g m (docs/model.md §5.2). On: the vertical
+        velocity and ν are unknowns, with the vertical momentum balance, the bulk-viscous
+        normal stress and the upper plate's equation of motion (docs/model.md §12;
+        ``transient.models.inertial``).
     source_rule:
         how the PT sources are integrated over a cell. "fourth-order" (default): Simpson's
         rule for the collisional work, the fourth-order cell mean for the dissipation.
@@ -50,6 +56,7 @@ class Physics:
     yield_time: float = 0.01
     seed: float = 2e-3
     source_rule: str = "fourth-order"
+    vertical_inertia: bool = False
 
     def __post_init__(self):
         for f in dataclasses.fields(self):

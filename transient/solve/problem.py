@@ -37,7 +37,9 @@ class Problem:
     dense array of ∂fun/∂y; ``sparsity``: the structural pattern of jac (None: dense);
     ``atol``: absolute tolerance per unknown; ``kinks``: times where the right-hand side
     has a kink (a stepper restarts there); ``nfields``/``ncells``: the layout of the field
-    part (``nfields * ncells`` unknowns, field by field), followed by ``n_extra`` unknowns.
+    part (``nfields * ncells`` unknowns, field by field), followed by ``n_extra`` unknowns,
+    of which the first ``cell_blocks * ncells`` are blocks of one value per cell (a stepper
+    may interleave them with the fields).
     """
 
     fun: Callable
@@ -54,6 +56,7 @@ class Problem:
     describe: Callable = lambda t, y: ""
     names: tuple = ()
     analytic: bool = True
+    cell_blocks: int = 0
     info: dict = field(default_factory=dict)
 
     @property
@@ -79,14 +82,11 @@ def model_problem(pde, state, atol_fields) -> Problem:
     atol = np.concatenate([np.full(K, atol_fields[0]), np.full(K, atol_fields[1]),
                            np.atleast_1d(np.asarray(pde.extra_atol(), float))])
     n_extra = pde.n_extra
-    sparsity = None
-    if n_extra == 0 and getattr(pde, "mode", "load") == "load":
-        from ..discrete.jacobian import sparsity_pattern
-
-        sparsity = sparsity_pattern(K)
+    sparsity = pde.jacobian_sparsity(K)
     return Problem(fun=fun, jac=jac, shape=shape, nfields=2, ncells=K, n_extra=n_extra, atol=atol,
                    sparsity=sparsity, kinks=np.asarray(pde.breakpoints(), float), get_extra=pde.get_extra,
-                   set_extra=pde.set_extra, describe=pde.describe, names=tuple(pde.extra_names))
+                   set_extra=pde.set_extra, describe=pde.describe, names=tuple(pde.extra_names),
+                   cell_blocks=int(getattr(pde, "cell_blocks", 0)))
 
 
 def check_generic(pde, state) -> None:

@@ -153,8 +153,9 @@ class _CVODEIntegrator(_Integrator):
     """SUNDIALS CVODE (BDF, modified Newton) through scikit-sundae, one internal step per
     call (``onestep``) and CVODE's own interpolation for dense output.
 
-    Unknowns are interleaved cell by cell (all fields of cell 0, then of cell 1, …, then the
-    extra unknowns), which makes a nearest-neighbour Jacobian banded; the linear solver is
+    Unknowns are interleaved cell by cell (all fields of cell 0, and the extra unknowns that
+    are per-cell blocks, ``Problem.cell_blocks``, then of cell 1, …, then the other extra
+    unknowns), which makes a nearest-neighbour Jacobian banded; the linear solver is
     banded when the bandwidth is small, else sparse (SuperLU_MT) when a pattern is known,
     else dense.
 
@@ -248,7 +249,7 @@ class _CVODEIntegrator(_Integrator):
 
 
 #: further options of scikit-sundae's CVODE (see its documentation)
-CVODE_OPTIONS: dict = {}
+CVODE_OPTIONS: dict = {"max_conv_fails": 20}
 
 
 def _cvode_plan(problem: Problem):
@@ -256,7 +257,9 @@ def _cvode_plan(problem: Problem):
     interleaving permutation and the cheapest direct solver for the pattern."""
     import scipy.sparse as sp
 
-    nf, nc, ne = problem.nfields, problem.ncells, problem.n_extra
+    # the extra unknowns that are per-cell blocks (problem.cell_blocks) are interleaved too
+    nf, nc = problem.nfields + problem.cell_blocks, problem.ncells
+    ne = problem.n_extra - problem.cell_blocks * nc
     n = nf * nc + ne
     perm = np.concatenate([np.arange(nf * nc).reshape(nf, nc).T.ravel(), nf * nc + np.arange(ne)]).astype(int)
     inv = np.empty_like(perm)
