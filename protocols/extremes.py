@@ -10,7 +10,10 @@ e_w = 1; specularity φ' = 0 and 1; gravity off (and gravity off with the analyt
 which stops with a diagnostic); a thin (~3 d, M = M_T/2) and a thick
 (~100 d, M = 100/6 M_T) sample; a jump of u_L from 0 to 5 m/s at t = 0; jumps of N ×10 and
 ÷10 at t = 2 s after the default start-up; the start from rest with T at its floor
-(T_floor); and the Fr/100 preset (glass-fr100).
+(T_floor); and the Fr/100 preset (glass-fr100). With vertical inertia (docs/model.md §12) the
+N ×10 jump once more, with a massless upper plate and with a plate of 10 kg/m² (its weight
+adds to the load; the steady solver is then run at N + plate_mass g): the compaction wave
+rings for ~0.2 s on the acoustic time, which the stepper resolves.
 
 And with a locked layer (transient.locked: overconsolidated glass, ν1 = 0.58, 24 cells in
 the shear layer): a u_L jump 0 → 5 m/s at t = 0; a ramp to 1 m/s in 0.2 s (block sliding

@@ -246,6 +246,14 @@ def test_a_restart_continues_the_vertical_state(tmp_path):
     np.testing.assert_array_equal(ds.v.values[:4], full.v.values[:4])  # the records before the restart
     for k in ("H", "V", "N_lower", "S"):
         assert np.max(abs(ds[k].values - full[k].values)) < 1e-4 * np.max(abs(full[k].values)), k
+    # a quasi-static file has no vertical state to continue from: refused, naming what is missing
+    q = tmp_path / "qs.nc"
+    run_scene(load_scene(sets=[s for s in base if "vertical_inertia" not in s] + ["run.until=0.003"]), q,
+              progress=False, figure=False)
+    with pytest.raises(ParameterError, match="restart file has no V, N_lower"):
+        run_scene(load_scene(sets=["run.until=0.004", "physics.vertical_inertia=true"]), tmp_path / "qi.nc",
+                  restart=q, progress=False, figure=False)
+    assert not (tmp_path / "qi.nc").exists()
 
 
 @pytest.mark.parametrize("sets, words", [

@@ -6,7 +6,9 @@ Each :class:`Case` overrides the default scene (glass, N = 1000 Pa, u_L ramped f
 rtol 1e-6, 32 cells, 24 in a shear layer over a locked layer, with a wall-time limit) and
 returns a row of the table: outcome (``settled``, ``not settled``, ``failed``, ``capped``),
 the stepper's statistics, S and H against the steady solver on the same grid with the same
-regularisation, and the budget residuals. The protocol's docstring describes the cases.
+regularisation (at the load N + plate_mass g where a case has a massive upper plate), and the
+budget residuals (with vertical inertia including the vertical momentum and the bulk-viscous
+heating). The protocol's docstring describes the cases.
 """
 
 from __future__ import annotations

@@ -145,6 +145,11 @@ class Run:
             if old.sizes["cell"] != self.K:
                 raise ParameterError(f"parameter 'run.points' = {self.K} differs from the {old.sizes['cell']} cells "
                                      f"of the restart file")
+            missing = [k for k in self._names() if k not in old.variables]
+            if missing:
+                raise ParameterError(f"the restart file has no {', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''}"
+                                     f": it was written by another model (a locked layer, physics.vertical_inertia "
+                                     f"switched); start a new run")
             last = {k: old[k].values[-1] for k in old.data_vars if "time" in old[k].dims}
             self.t0 = float(old.time.values[-1])
             self.eq.restore(last)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..discrete import inertial as iop
+from ..discrete.normal_stress import balance
 from ..physics.history import History
 from ..physics.params import Material
 from ..physics.switches import Physics
@@ -44,8 +47,14 @@ class InertialShearPDE(GranularShearPDE):
     those of the quasi-static model at that load.
 
     Unknowns: the fields ``u`` (m/s) and ``lnT`` on the cells, and the extra unknowns
-    z_j = ln(ν0 − ν_j) (cells) and v_f (faces 0 … K−1; face 0 is the plate), 2K of them
-    (discretisation: :mod:`transient.discrete.inertial`). Load mode only.
+    z_j − z_j⁰ (z = ln(ν0 − ν) per cell, z⁰ its value at the start of the run) and v_f (faces
+    0 … K−1; face 0 is the plate), 2K of them (discretisation:
+    :mod:`transient.discrete.inertial`). Load mode only. The offset z⁰ keeps the stepper's
+    relative tolerance from acting on |z| ≈ 2 (it would allow δz ≈ 2 rtol, i.e. a relative
+    stress error n δz ≈ 1e-4 at rtol 1e-6, and this noise kept a massive plate ringing at
+    V ~ 2e-6 m/s for seconds); the absolute tolerance of z − z⁰ is ``atol_z``/n_σ, n_σ =
+    max_j ∂ ln(p_c + N_f)/∂z_j at the start (≈ n = 40 where friction carries the load), so
+    that the normal stress is held to the relative accuracy ``atol_z`` with which ln T holds T.
     """
 
     cell_blocks = 2  # z and v: one value per cell each
@@ -62,7 +71,8 @@ class InertialShearPDE(GranularShearPDE):
             N: history of the external load on the upper plate, Pa
             plate_mass: mass of the upper plate per unit area, kg/m² (0: massless plate)
             atol_v: absolute tolerance of the vertical velocities for adaptive steppers, m/s
-            atol_z: absolute tolerance of ln(ν0 − ν) (a relative tolerance on ν0 − ν)
+            atol_z: relative tolerance of the normal stress p_c + N_f, through that of
+                ln(ν0 − ν) (see the class docstring)
             lock_rate: as :class:`~transient.models.shear.GranularShearPDE`
         """
         super().__init__(mat, physics, M=M, u_L=u_L, N=N, mode="load", lock_rate=lock_rate)
@@ -75,8 +85,10 @@ class InertialShearPDE(GranularShearPDE):
         self.atol_z = float(atol_z)
         self.K = 0
         self.extra_names = ()
-        self._extra = np.empty(0)
-        self._pending = None
+        self._extra = np.empty(0)  # the stepper's vertical unknowns [z − z⁰, v]
+        self._z0 = np.empty(0)
+        self._n_sigma = 1.0
+        self._pending = None  # the vertical state restored from a file, used by the next state()
 
     # unknowns ---------------------------------------------------------------------
     def _set_cells(self, K: int) -> None:
@@ -96,7 +108,13 @@ class InertialShearPDE(GranularShearPDE):
         self._extra = np.array(values, float)
 
     def extra_atol(self) -> np.ndarray:
-        return np.concatenate([np.full(self.K, self.atol_z), np.full(self.K, self.atol_v)])
+        return np.concatenate([np.full(self.K, self.atol_z / self._n_sigma), np.full(self.K, self.atol_v)])
+
+    def vertical(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(z = ln(ν0 − ν) per cell, v per face 0 … K−1 in m/s) of the stepper's extra unknowns x."""
+        K = self.K
+        x = np.asarray(x, float)
+        return x[:K] + self._z0, np.ascontiguousarray(x[K:2 * K])
 
     @property
     def g(self) -> float:
@@ -105,19 +123,26 @@ class InertialShearPDE(GranularShearPDE):
 
     def state(self, grid, u, T):
         """State from u (m/s) and T (m²/s²) per cell; ν and v are those of rest under the
-        load N(0) + M_p g (the quasi-static balance, v = 0), or those restored from a file."""
+        load N(0) + M_p g (the quasi-static balance, v = 0), or those restored from a file
+        (:meth:`restore`)."""
         K = grid.shape[0]
         self._set_cells(K)
         st = super().state(grid, u, T)
         if self._pending is not None and self._pending.size == 2 * K:
-            self._extra, self._pending = self._pending, None
+            z, v = self._pending[:K].copy(), self._pending[K:].copy()
+            self._pending = None
         else:
-            z = np.empty(K)
+            z, v = np.empty(K), np.zeros(K)
             iop.equilibrium(np.exp(st.data[1]), self.M / K, self.N(0.0) + self.plate_mass * self.g, self.P, z)
-            self._extra = np.concatenate([z, np.zeros(K)])
+        self._z0 = z
+        self._extra = np.concatenate([np.zeros(K), v])
+        nu0 = self.P[iop.NU0]
+        self._n_sigma = max(1.0, max(dtot * math.exp(zj) / tot for zj, T in zip(z, np.exp(st.data[1]))
+                                     for tot, dtot in [balance(nu0 - math.exp(zj), zj, T, self.P)]))
         return st
 
     def restore(self, last: dict) -> None:
+        """The vertical state (ν, v) of a file's last record, for the next :meth:`state`."""
         K = np.asarray(last["ln_dnu"]).size
         self._set_cells(K)
         self._pending = np.concatenate([np.asarray(last["ln_dnu"], float), np.asarray(last["v"], float)[:K]])
@@ -125,14 +150,13 @@ class InertialShearPDE(GranularShearPDE):
     # rates ------------------------------------------------------------------------
     def evaluate(self, data: np.ndarray, t: float, extra=None, context=None) -> Evaluation:
         K = data.shape[1]
-        x = self._extra if extra is None else np.asarray(extra, float)
+        z, v = self.vertical(self._extra if extra is None else extra)
         out = np.empty((2, K))
         dz = np.empty(K)
         dv = np.empty(K)
         D = iop.new_diag(K)
-        ok = iop.evaluate(np.ascontiguousarray(data[0]), np.ascontiguousarray(data[1]), np.ascontiguousarray(x[:K]),
-                          np.ascontiguousarray(x[K:2 * K]), self.M / K, self.N(t), self.u_L(t), 0.0, self.plate_mass,
-                          self.P, out[0], out[1], dz, dv, D)
+        ok = iop.evaluate(np.ascontiguousarray(data[0]), np.ascontiguousarray(data[1]), z, v, self.M / K, self.N(t),
+                          self.u_L(t), 0.0, self.plate_mass, self.P, out[0], out[1], dz, dv, D)
         return Evaluation(out, iop.InertialDiagnostics(D, K), bool(ok))
 
     def ode_functions(self, K: int):
@@ -144,17 +168,20 @@ class InertialShearPDE(GranularShearPDE):
         Mp = self.plate_mass
         uscale = max(float(np.max(np.abs(self.u_L.v))), 1e-3)
         N, uL = self.N, self.u_L
+        z0 = self._z0
 
         def fun(t, y):
             out = np.empty(4 * K)
-            ok = iop.evaluate(y[:K], y[K:2 * K], y[2 * K:3 * K], y[3 * K:], dm, N(t), uL(t), 0.0, Mp, P, out[:K],
-                              out[K:2 * K], out[2 * K:3 * K], out[3 * K:], D)
+            ok = iop.evaluate(y[:K], y[K:2 * K], y[2 * K:3 * K] + z0, y[3 * K:], dm, N(t), uL(t), 0.0, Mp, P,
+                              out[:K], out[K:2 * K], out[2 * K:3 * K], out[3 * K:], D)
             if not ok:
                 out[:] = np.nan
             return out
 
         def jac(t, y):
-            J, _ = iop.block_jacobian(np.ascontiguousarray(y, float), dm, N(t), uL(t), 0.0, Mp, P, D, uscale)
+            ya = np.array(y, float)
+            ya[2 * K:3 * K] += z0  # the Jacobian in z is that in z − z⁰
+            J, _ = iop.block_jacobian(ya, dm, N(t), uL(t), 0.0, Mp, P, D, uscale)
             return iop.block_to_sparse(J)
 
         return fun, jac
@@ -180,12 +207,12 @@ class InertialShearPDE(GranularShearPDE):
         for t, s, x in zip(times, states, extras):
             ev = self.evaluate(s, t, x)
             r = self.layer_row(ev, s, t)
-            r.update(self.vertical_budgets(ev, np.asarray(x, float)))
+            r.update(self.vertical_budgets(ev, self.vertical(x)[0]))
             rows.append(r)
         return stack(rows, self.output_variables())
 
-    def vertical_budgets(self, ev: Evaluation, x: np.ndarray) -> dict:
-        """The vertical quantities of one record (extras x = [z, v]): plate velocity V, the
+    def vertical_budgets(self, ev: Evaluation, z: np.ndarray) -> dict:
+        """The vertical quantities of one record (z = ln(ν0 − ν) per cell): plate velocity V, the
         normal stress on the lower plate, the vertical momentum P_y of sample and plate with
         dP_y/dt = N_lower − N − W_y, the bulk-viscous heating Q_bulk (the PT-energy budget
         then reads dE/dt = Q_heat − Q_diss + Q_comp + Q_bulk + q_lower + q_upper), and the
@@ -206,4 +233,4 @@ class InertialShearPDE(GranularShearPDE):
                 "Q_bulk": float(np.sum(d.bulk)), "K_y": 0.5 * float(np.sum(mf * v * v)),
                 "dKydt": float(np.sum(mf * v * dv)), "W_normal": float(np.sum(d.sigma_el * d.hdot)),
                 "W_load": -d.N * float(v[0]), "W_gravity": -g * P_y,
-                "v": d.v.copy(), "ln_dnu": x[:K].copy()}
+                "v": d.v.copy(), "ln_dnu": np.array(z[:K], float)}
