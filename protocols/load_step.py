@@ -78,7 +78,7 @@ def main():
         ds, st = r["dataset"], r["stats"]
         t = ds.time.values
         r["N_lower"] = ds.N_lower.values if "N_lower" in ds else ds.N.values + mat.g * M
-        per = ringing_period(t, ds.V.values, T_STEP + 3e-3)[0] if "V" in ds else float("nan")
+        per = ringing_period(t, ds.V_plate.values, T_STEP + 3e-3)[0] if "V_plate" in ds else float("nan")
         r["env"] = {k: envelope(t, v) for k, v in (("H", ds.H.values / mat.d), ("N_lower", r["N_lower"] / 1e3),
                                                    ("E_PT", ds.E_PT.values))}
         efold = efolding(t, r["env"]["H"])

@@ -68,13 +68,16 @@ def _run(tmp, name, scene_path, *sets):
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
-    """Three short runs written by the real writer: name → path."""
+    """Four short runs written by the real writer: name → path."""
     tmp = tmp_path_factory.mktemp("files")
     return {
         # the default scene, long enough to settle and to hold 400 records (compression)
         "default": _run(tmp, "default", None, "run.points=8", "run.until=20"),
         "locked": _run(tmp, "locked", SCENES / "partial_glass.toml", "run.points=8", "run.until=0.3"),
         "volume": _run(tmp, "volume", SCENES / "volume_glass.toml", "run.points=8", "run.until=0.3"),
+        # vertical inertia under a massive plate: the vertical state, budgets and series
+        "inertia": _run(tmp, "inertia", None, "run.points=8", "run.until=0.3", "physics.vertical_inertia=true",
+                        "cell.plate_mass=2.0"),
     }
 
 
@@ -82,7 +85,7 @@ def files(tmp_path_factory):
 # the CF checker
 
 @pytest.mark.parametrize("spec", SPECS)
-@pytest.mark.parametrize("name", ["default", "locked", "volume"])
+@pytest.mark.parametrize("name", ["default", "locked", "volume", "inertia"])
 def test_run_files_pass_the_cf_checker(files, name, spec):
     agg, bad = cf_report(files[name], spec)
     assert bad == []

@@ -143,7 +143,7 @@ def test_vertical_momentum_pt_energy_and_kinetic_energy_budgets_close_at_every_r
     assert ds.Q_bulk.values.max() > 1.0 and abs(ds.Q_comp.values).max() > 10.0
     # H is the height of the upper face; the plate's velocity is that of face 0
     np.testing.assert_allclose(ds.H.values, ds.y_face.values[:, 0], rtol=1e-14)
-    np.testing.assert_array_equal(ds.V.values, ds.v.values[:, 0])
+    np.testing.assert_array_equal(ds.V_plate.values, ds.v.values[:, 0])
     assert np.all(ds.v.values[:, -1] == 0)
 
 
@@ -152,7 +152,7 @@ def test_a_load_step_rings_on_the_acoustic_time(load_step):
     settled state; the ringing is nonlinear, so within 20 %), the height relaxes towards the
     quasi-static one and the lower plate sees the compaction wave (N_lower overshoots 1e4 Pa)."""
     sc, ds = load_step[0.0]
-    t, V = ds.time.values, ds.V.values
+    t, V = ds.time.values, ds.V_plate.values
     m = t > 0.005
     s = np.sign(V[m])
     idx = np.nonzero(s[1:] != s[:-1])[0]
@@ -194,7 +194,7 @@ def test_settled_states_are_the_quasi_static_ones(sets):
         assert abs(float(b[k]) / float(a[k]) - 1) < 1e-6, k
     for k in ("u", "T", "nu"):
         assert np.max(abs(b[k].values - a[k].values)) < 1e-6 * np.max(abs(a[k].values)), k
-    assert abs(float(b.V)) < 1e-9 and abs(float(b.N_lower) / (N + sc.material.g * sc.material.M_T) - 1) < 1e-9
+    assert abs(float(b.V_plate)) < 1e-9 and abs(float(b.N_lower) / (N + sc.material.g * sc.material.M_T) - 1) < 1e-9
 
 
 def test_rest_is_an_exact_equilibrium_and_the_jacobian_is_block_tridiagonal():
@@ -244,13 +244,13 @@ def test_a_restart_continues_the_vertical_state(tmp_path):
     ds = netcdf.open_dataset(res.path)
     assert ds.sizes["time"] == full.sizes["time"]
     np.testing.assert_array_equal(ds.v.values[:4], full.v.values[:4])  # the records before the restart
-    for k in ("H", "V", "N_lower", "S"):
+    for k in ("H", "V_plate", "N_lower", "S"):
         assert np.max(abs(ds[k].values - full[k].values)) < 1e-4 * np.max(abs(full[k].values)), k
     # a quasi-static file has no vertical state to continue from: refused, naming what is missing
     q = tmp_path / "qs.nc"
     run_scene(load_scene(sets=[s for s in base if "vertical_inertia" not in s] + ["run.until=0.003"]), q,
               progress=False, figure=False)
-    with pytest.raises(ParameterError, match="restart file has no V, N_lower"):
+    with pytest.raises(ParameterError, match="restart file has no V_plate, N_lower"):
         run_scene(load_scene(sets=["run.until=0.004", "physics.vertical_inertia=true"]), tmp_path / "qi.nc",
                   restart=q, progress=False, figure=False)
     assert not (tmp_path / "qi.nc").exists()

@@ -20,8 +20,8 @@
                  yield_time (s, 0.01), seed (fraction of M_T, 2e-3): interface law of partial shearing
                  source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
                  vertical_inertia = true|false (false): the vertical momentum balance in time
-                 (compaction and dilation waves; load mode, complete shearing; the tolerances
-                 atol_u and atol_lnT then also apply to v and to ln(nu0 - nu))
+                 (compaction and dilation waves; load mode, complete shearing; atol_u then
+                 also applies to v, and atol_lnT, as a relative tolerance, to p_c + N_f)
     [run]        until = "steady" | time in s;  t_max = cap in s when until = "steady" (60);
                  points = cells (64, 3 … 2048);  solver = "bdf" | "radau" | "cvode" | "explicit";
                  rtol (1e-6), atol_u (m/s, 1e-8), atol_lnT (1e-6);

@@ -199,7 +199,7 @@ class InertialShearPDE(GranularShearPDE):
 
     # output -----------------------------------------------------------------------
     def output_variables(self) -> list[str]:
-        return super().output_variables() + ["V", "N_lower", "P_y", "dPydt", "W_y", "Q_bulk", "K_y", "dKydt",
+        return super().output_variables() + ["V_plate", "N_lower", "P_y", "dPydt", "W_y", "Q_bulk", "K_y", "dKydt",
                                              "W_normal", "W_load", "W_gravity", "v", "ln_dnu"]
 
     def records(self, times, states, extras, snapshots):
@@ -227,7 +227,7 @@ class InertialShearPDE(GranularShearPDE):
         v = d.v[:K]
         dv = d.dvdt[:K]
         P_y = float(np.sum(mf * v))
-        return {"sigma_yy": d.sigma.copy(), "V": float(v[0]),
+        return {"sigma_yy": d.sigma.copy(), "V_plate": float(v[0]),
                 "N_lower": float(d.sigma[K - 1] + 0.5 * g * dm),
                 "P_y": P_y, "dPydt": float(np.sum(mf * dv)), "W_y": (self.M + self.plate_mass) * g,
                 "Q_bulk": float(np.sum(d.bulk)), "K_y": 0.5 * float(np.sum(mf * v * v)),

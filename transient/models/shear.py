@@ -41,11 +41,12 @@ class GranularShearPDE(ShearModel):
     :math:`u_L(t)`). Mass is conserved exactly: every cell keeps its mass.
 
     The normal-stress balance is the quasi-static vertical momentum: the acoustic time
-    :math:`\sqrt{\rho_p \nu H^2 / (\partial\sigma/\partial\nu)}` ≈ 1e-3 s (glass at 1000 Pa,
-    ∂σ/∂ν ≈ 2e5 Pa) is below the shear-diffusion time of the layer (≈ 0.1 s), so the model
-    describes processes slower than about 10 ms (docs/model.md §5.2); the bulk-viscous normal
-    stress is dropped with it, consistently in σ_yy and in the energy balance (it vanishes
-    in every steady state).
+    :math:`\int dy/c`, :math:`c = \sqrt{(\partial\sigma/\partial\nu)/\rho_p}`, ≈ 1.5e-3 s (glass at
+    1000 Pa, ∂σ/∂ν ≈ 2e5 Pa) is below the shear-diffusion time of the layer (≈ 0.1 s), so the
+    model describes processes slower than about 10 ms (docs/model.md §5.2); the bulk-viscous
+    normal stress is dropped with it, consistently in σ_yy and in the energy balance (it
+    vanishes in every steady state). With vertical inertia:
+    :class:`~transient.models.inertial.InertialShearPDE`.
 
     Load mode: N(t) is prescribed, H(t) follows. Volume mode: H = H_target is held and
     N(t) is what makes the cells fill it. Fields ``u`` (m/s) and ``lnT`` (ln of T in

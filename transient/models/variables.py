@@ -61,7 +61,7 @@ VARIABLES: dict[str, Var] = {
                             "locked layer)", group="budget"),
     "q_upper": Var("W m-2", "PT flux from the upper wall into the sample", group="budget"),
     # with vertical inertia
-    "V": Var("m s-1", "vertical velocity of the upper plate, dH/dt"),
+    "V_plate": Var("m s-1", "vertical velocity of the upper plate, V = dH/dt"),
     "N_lower": Var("Pa", "normal stress on the lower plate"),
     "P_y": Var("kg m-1 s-1", "vertical momentum per unit area of the sample and the upper plate", group="budget"),
     "dPydt": Var("Pa", "time derivative of P_y", group="budget", comment=_VMOM),
