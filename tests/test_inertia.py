@@ -46,9 +46,13 @@ REFERENCE_SCENES = {
 
 @pytest.mark.parametrize("case", sorted(REFERENCE_SCENES))
 @pytest.mark.parametrize("switch", [[], ["physics.vertical_inertia=false"]])
-def test_off_the_quasi_static_results_are_bit_for_bit_those_before(case, switch):
+def test_off_the_quasi_static_results_are_bit_for_bit_those_before(case, switch, tmp_path):
+    """The run file of the quasi-static model, with the option absent or false, holds the S,
+    H, u and ln T that the code before vertical inertia wrote (tests/data/quasi_static_reference.npz)."""
     ref = np.load(DATA / "quasi_static_reference.npz")
-    ds = run_scene(load_scene(sets=REFERENCE_SCENES[case] + switch), None, progress=False, figure=False).dataset
+    res = run_scene(load_scene(sets=REFERENCE_SCENES[case] + switch), tmp_path / "r.nc", progress=False, figure=False)
+    ds = netcdf.open_dataset(res.path)
+    assert ds.attrs["physics_vertical_inertia"] in (0, False)
     assert "v" not in ds and "N_lower" not in ds
     np.testing.assert_array_equal(ds.time.values, ref[f"{case}_time"])
     for v in ("S", "H", "u", "lnT"):
