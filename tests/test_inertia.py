@@ -280,3 +280,10 @@ def test_the_explicit_solver_is_refused_with_inertia():
 
     with pytest.raises(ParameterError, match="explicit.*extra unknowns"):
         setup(load_scene(sets=["physics.vertical_inertia=true", 'run.solver="explicit"']), None, progress=False)
+
+
+def test_the_load_step_scene_builds_the_inertial_model():
+    sc = load_scene(Path(__file__).resolve().parents[1] / "protocols" / "scenes" / "load_step.toml")
+    eq = make_model(sc)
+    assert isinstance(eq, InertialShearPDE) and eq.plate_mass == sc.plate_mass == 10.0
+    assert sc.plate_weight == pytest.approx(98.1)
