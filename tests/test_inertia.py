@@ -178,7 +178,6 @@ def test_a_load_step_rings_on_the_acoustic_time(load_step):
     assert ds.N_lower.values.max() > 2e4
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("sets", [[], ['material.preset="polystyrene"', "run.points=24", "cell.plate_mass=2.0",
                                        "cell.N=300.0", "history.u_L=[[0.0, 0.0], [0.2, 0.8]]"]],
                          ids=["default-scene", "polystyrene-plate"])
