@@ -41,11 +41,12 @@ class GranularShearPDE(ShearModel):
     :math:`u_L(t)`). Mass is conserved exactly: every cell keeps its mass.
 
     The normal-stress balance is the quasi-static vertical momentum: the acoustic time
-    :math:`\sqrt{\rho_p \nu H^2 / (\partial\sigma/\partial\nu)}` ≈ 1e-3 s (glass at 1000 Pa,
-    ∂σ/∂ν ≈ 2e5 Pa) is below the shear-diffusion time of the layer (≈ 0.1 s), so the model
-    describes processes slower than about 10 ms (docs/model.md §5.2); the bulk-viscous normal
-    stress is dropped with it, consistently in σ_yy and in the energy balance (it vanishes
-    in every steady state).
+    :math:`\int dy/c`, :math:`c = \sqrt{(\partial\sigma/\partial\nu)/\rho_p}`, ≈ 1.5e-3 s (glass at
+    1000 Pa, ∂σ/∂ν ≈ 2e5 Pa) is below the shear-diffusion time of the layer (≈ 0.1 s), so the
+    model describes processes slower than about 10 ms (docs/model.md §5.2); the bulk-viscous
+    normal stress is dropped with it, consistently in σ_yy and in the energy balance (it
+    vanishes in every steady state). With vertical inertia:
+    :class:`~transient.models.inertial.InertialShearPDE`.
 
     Load mode: N(t) is prescribed, H(t) follows. Volume mode: H = H_target is held and
     N(t) is what makes the cells fill it. Fields ``u`` (m/s) and ``lnT`` (ln of T in
@@ -138,20 +139,25 @@ class GranularShearPDE(ShearModel):
     def records(self, times, states, extras, snapshots):
         rows = []
         for t, s in zip(times, states):
-            K = s.shape[1]
-            dm = self.M / K
             ev = self.evaluate(s, t)
-            r = layer_record(self, ev, s, t, dm)
-            r.update(fixed_mass_budgets(ev, s, dm))
-            gam = np.abs(ev.diag.dudy)
-            locked = (gam[:-1] < self.lock_rate) & (gam[1:] < self.lock_rate)
-            r["state_locked"] = locked.astype(float)
-            r["M_s"] = dm * np.count_nonzero(~locked)
-            r["Delta"] = float(np.sum(dm / (self.mat.rho_p * ev.diag.nu[~locked])))
-            if self.mode == "volume":
-                r["gap"] = self.H_target - r["H"]
-            rows.append(r)
+            rows.append(self.layer_row(ev, s, t))
         return stack(rows, self.output_variables())
+
+    def layer_row(self, ev: Evaluation, s: np.ndarray, t: float) -> dict:
+        """The output variables of one record of the layer (state s (2, K) at t in s, its
+        evaluation ev): profiles, series, the x-momentum and PT-energy budgets, the locked cells."""
+        K = s.shape[1]
+        dm = self.M / K
+        r = layer_record(self, ev, s, t, dm)
+        r.update(fixed_mass_budgets(ev, s, dm))
+        gam = np.abs(ev.diag.dudy)
+        locked = (gam[:-1] < self.lock_rate) & (gam[1:] < self.lock_rate)
+        r["state_locked"] = locked.astype(float)
+        r["M_s"] = dm * np.count_nonzero(~locked)
+        r["Delta"] = float(np.sum(dm / (self.mat.rho_p * ev.diag.nu[~locked])))
+        if self.mode == "volume":
+            r["gap"] = self.H_target - r["H"]
+        return r
 
     def stuck_walls(self, rec: dict) -> list[str]:
         """Walls that do not slide in a record: slip below 100 ε_slip, where the smoothed
