@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,7 @@ import pytest
 
 from transient.io import netcdf as output
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "protocols"))
-import extremes  # noqa: E402
+from transient.experiments import extremes
 
 CAP = 240.0  # s of wall time per case: generous for a 2-core CI machine, the cases take 1–10 s
 
@@ -99,5 +97,5 @@ def test_newton_counters_see_the_rejected_attempts_of_a_step():
         return tsolver._NEWTON["converged"] - n0["converged"] - 1, tsolver._NEWTON["failed"] - n0["failed"]
 
     rejected, failed = first_call(0.5)
-    assert rejected >= 2 and failed >= 0
+    assert rejected >= 2  # the first call with a step of 1e-8 below: no retry, no Newton failure
     assert first_call(1e-8) == (0, 0)

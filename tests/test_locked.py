@@ -288,7 +288,7 @@ def test_budgets_are_identities_at_every_record_through_yield_and_redeposition(e
 WINDOWS = [
     ((0.01, 0.2), "yield", (1e-3, 3e-4, 1e-4, 1e-2)),
     ((0.32, 0.4), "redeposition starts", (1e-2, 3e-3, 1e-3, 1e-2)),
-    ((0.385, 0.4), "redeposition", (1e-3, 3e-4, 1e-4, 1e-2)),
+    ((0.385, 0.4), "redeposition", (1e-3, 3e-4, 5e-4, 1e-2)),
 ]
 
 

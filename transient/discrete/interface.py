@@ -39,7 +39,11 @@ def bottom_wall(u1, u2, w1, w2, dm, K, N, Ub, P, res):
     c2[0], c2[1], c2[2] = u2, T2, nu2
     y1 = 0.5 * dm / (rho * nu1)
     y2 = y1 + 0.5 * dm / rho * (1.0 / nu1 + 1.0 / nu2)
-    uw, Tw, ok = wall_solve(False, Ub, N + g * K * dm, c1, c2, y1, y2, P, res)
+    # a cold start (T_w guess 0: Newton from the lowest cell): the root is unique, so this
+    # differs from the operator's warm-started solve only at round-off
+    guess = np.empty(3)
+    guess[0], guess[1], guess[2] = u1, 0.0, nu1
+    uw, Tw, ok = wall_solve(False, Ub, N + g * K * dm, c1, c2, y1, y2, P, res, guess)
     return -res[W_TAU], res[W_NU], ok
 
 

@@ -44,15 +44,16 @@ import math
 
 import numpy as np
 
-from ..physics.closures import f1_s, f2_s, f3_s, f4_s
+from ..physics.closures import f1_s, transport_s
 from ..physics.compiled import jit
 from .coulomb import sgn
 from .layout import *  # noqa: F401,F403  (the index names are part of this module's interface)
+from .layout import (R_SIGKEY, R_TKEY, R_WALL_BOTTOM, R_WALL_TOP, WK_RES, WK_STATE, WK_TW, WK_UW)
 from .layout import (ALPHA, DIAM, EPS_G, ETA, GRAV, H_TARGET, MODE_VOLUME, N_LAST, NDIAG, NSCAL, NU0, R_COMP,
                      R_DISS, R_GAMMA, R_HEAT, R_NF, R_NU, R_PC, R_Q, R_SCAL, R_T, R_TAU, R_TAUF, R_Y, RHO,
                      S_DB, S_DT, S_FAIL, S_H, S_N, S_NDOT, S_NUWB, S_NUWT, S_TWB, S_TWT, S_UWB, S_UWT, S_WB,
                      S_WT, SINPHI, SW_COMPRESSION, SW_GRADNU, TFLOOR)
-from .normal_stress import dsigma_dnu, frictional_stress, load_for_height, solve_nu
+from .normal_stress import dsigma_dnu, frictional_stress, load_for_height, solve_nu_warm
 from .sources import cell_dissipation, cell_work, dissipation_per_mass
 from .walls import (NWALL, W_DISS, W_DUDY, W_NU, W_Q, W_SLIPWORK, W_TAU, W_TAUF, W_WORK,
                     wall_solve)
@@ -83,6 +84,112 @@ def add_remap(u, T, dm, Mdot, Ub, Tin, du, dw):
 
 
 @jit
+def face_fluxes(u, T, nu, dm, Ub, Ut, sig_top, sig_bottom, P, D):
+    """Shear stress, PT flux and shear rate at every face, and the collisional work and
+    dissipation of every cell, of cells with velocities u (m/s), temperatures T (m²/s²),
+    solids fractions nu and mass dm (kg/m²); Ub, Ut: lower- and upper-wall velocities (m/s);
+    sig_top, sig_bottom: the normal stress (Pa) at which the wall values ν_w are solved.
+    Writes the rows R_TAU, R_TAUF, R_Q, R_GAMMA (faces), R_HEAT, R_DISS (cells, W/m²) and
+    the wall scalars of D; returns False if a wall solve did not converge. Shared by the
+    quasi-static operator (:func:`evaluate`) and the one with vertical inertia
+    (:mod:`transient.discrete.inertial`), which differ only in where ν comes from."""
+    K = u.size
+    rho = P[RHO]
+    d = P[DIAM]
+    eta = P[ETA]
+    nu0 = P[NU0]
+    alpha = P[ALPHA]
+    Tf = P[TFLOOR]
+    sinphi = P[SINPHI]
+    tau = D[R_TAU]
+    q = D[R_Q]
+    heat = D[R_HEAT]
+    gam = D[R_GAMMA]
+    pf = np.empty(K + 1)  # collisional power density μ_c (∂u/∂y)² at the faces (W/m³)
+    # interior faces
+    for f in range(1, K):
+        a = f - 1
+        b = f
+        dy = 0.5 * dm / rho * (1.0 / nu[a] + 1.0 / nu[b])
+        Tfc = 0.5 * (T[a] + T[b])
+        nfc = 0.5 * (nu[a] + nu[b])
+        sT = math.sqrt(Tfc + Tf)
+        gm = (u[a] - u[b]) / dy
+        gam[f] = gm
+        f2, f3, f4 = transport_s(nfc, eta, alpha, nu0)
+        mu = rho * d * sT * f2
+        D[R_TAUF, f] = frictional_stress(nfc, P) * sinphi * sgn(gm, P[EPS_G], -1.0)
+        tau[f] = mu * gm + D[R_TAUF, f]
+        qq = -rho * d * sT * f3 * (T[a] - T[b]) / dy
+        if P[SW_GRADNU] > 0.5:
+            qq -= rho * d * Tfc * sT * f4 * (nu[a] - nu[b]) / dy
+        q[f] = qq
+        pf[f] = mu * gm * gm
+    # walls
+    res = np.empty(NWALL)
+    ediss = np.empty(2)
+    c1 = np.empty(3)
+    c2 = np.empty(3)
+    guess = np.empty(3)
+    S = D[R_SCAL]
+    ok = True
+    for top in (True, False):
+        if top:
+            i1, i2, U, sig = 0, 1, Ut, sig_top
+        else:
+            i1, i2, U, sig = K - 1, K - 2, Ub, sig_bottom
+        c1[0] = u[i1]
+        c1[1] = T[i1]
+        c1[2] = nu[i1]
+        c2[0] = u[i2]
+        c2[1] = T[i2]
+        c2[2] = nu[i2]
+        y1 = 0.5 * dm / (rho * nu[i1])
+        y2 = y1 + 0.5 * dm / rho * (1.0 / nu[i1] + 1.0 / nu[i2])
+        # the wall solve: its last result where its inputs are bitwise unchanged, otherwise
+        # Newton from this work array's previous wall values
+        WK = D[R_WALL_TOP] if top else D[R_WALL_BOTTOM]
+        same = (WK[WK_STATE] > 0.5 and WK[0] == U and WK[1] == sig and WK[2] == c1[0] and WK[3] == c1[1]
+                and WK[4] == c1[2] and WK[5] == c2[0] and WK[6] == c2[1] and WK[7] == c2[2] and WK[8] == y1
+                and WK[9] == y2)
+        if same:
+            uw, Tw, wok = WK[WK_UW], WK[WK_TW], WK[WK_STATE] > 1.5
+            for k in range(NWALL):
+                res[k] = WK[WK_RES + k]
+        else:
+            if top:
+                guess[0], guess[1], guess[2] = S[S_UWT], S[S_TWT], S[S_NUWT]
+            else:
+                guess[0], guess[1], guess[2] = S[S_UWB], S[S_TWB], S[S_NUWB]
+            uw, Tw, wok = wall_solve(top, U, sig, c1, c2, y1, y2, P, res, guess)
+            WK[0], WK[1], WK[2], WK[3], WK[4] = U, sig, c1[0], c1[1], c1[2]
+            WK[5], WK[6], WK[7], WK[8], WK[9] = c2[0], c2[1], c2[2], y1, y2
+            WK[WK_UW], WK[WK_TW], WK[WK_STATE] = uw, Tw, 2.0 if wok else 1.0
+            for k in range(NWALL):
+                WK[WK_RES + k] = res[k]
+        ok = ok and wok
+        fidx = 0 if top else K
+        tau[fidx] = res[W_TAU]
+        D[R_TAUF, fidx] = res[W_TAUF]
+        q[fidx] = res[W_Q]
+        pf[fidx] = res[W_WORK] / y1
+        # dissipation per unit mass at the wall (W/kg), for the cell integral below
+        ediss[0 if top else 1] = dissipation_per_mass(res[W_NU], Tw, P)
+        gam[fidx] = res[W_DUDY]
+        if top:
+            S[S_UWT], S[S_TWT], S[S_NUWT], S[S_DT], S[S_WT] = uw, Tw, res[W_NU], res[W_DISS], res[W_SLIPWORK]
+        else:
+            S[S_UWB], S[S_TWB], S[S_NUWB], S[S_DB], S[S_WB] = uw, Tw, res[W_NU], res[W_DISS], res[W_SLIPWORK]
+    ecell = np.empty(K)
+    for j in range(K):
+        heat[j] = cell_work(j, K, pf, gam, nu, T, dm, P)
+        ecell[j] = dissipation_per_mass(nu[j], T[j], P)
+    for j in range(K):
+        D[R_DISS, j] = dm * cell_dissipation(j, K, ecell, ediss, P)
+    return ok
+
+
+@jit
 def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
     """Rates du/dt (m/s²) and d(ln T)/dt (1/s) of all cells; diagnostics into D.
 
@@ -108,13 +215,9 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
                 dw[i] = math.nan
             return False
     rho = P[RHO]
-    d = P[DIAM]
     eta = P[ETA]
     nu0 = P[NU0]
-    alpha = P[ALPHA]
     g = P[GRAV]
-    Tf = P[TFLOOR]
-    sinphi = P[SINPHI]
     nu = D[R_NU]
     T = D[R_T]
     for j in range(K):
@@ -129,86 +232,46 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         P[N_LAST] = N
         if not conv:
             ok = False
+        for j in range(K):
+            D[R_SIGKEY, j] = -1.0  # ν now belongs to the iteration's last N, not to a key
+    # ν from the balance: kept exactly where (σ, T) is bitwise that of its last solve (so a
+    # difference Jacobian sees no noise from the ν solves of the cells it does not perturb),
+    # otherwise solved from this work array's previous ν (the last evaluation's, which most
+    # evaluations are near; the same root to a few ulps)
+    sigk = D[R_SIGKEY]
+    tk = D[R_TKEY]
     for j in range(K):
-        nu[j] = solve_nu(N + g * (j + 0.5) * dm, T[j], P)
+        sig_j = N + g * (j + 0.5) * dm
+        if not (sigk[j] == sig_j and tk[j] == T[j] and 0.0 < nu[j] < nu0):
+            nu[j] = solve_nu_warm(sig_j, T[j], P, nu[j])
+            sigk[j] = sig_j
+            tk[j] = T[j]
+    ok = face_fluxes(u, T, nu, dm, Ub, Ut, N, N + g * M, P, D) and ok
     tau = D[R_TAU]
     q = D[R_Q]
     heat = D[R_HEAT]
-    gam = D[R_GAMMA]
-    pf = np.empty(K + 1)  # collisional power density μ_c (∂u/∂y)² at the faces (W/m³)
-    # interior faces
-    for f in range(1, K):
-        a = f - 1
-        b = f
-        dy = 0.5 * dm / rho * (1.0 / nu[a] + 1.0 / nu[b])
-        Tfc = 0.5 * (T[a] + T[b])
-        nfc = 0.5 * (nu[a] + nu[b])
-        sT = math.sqrt(Tfc + Tf)
-        gm = (u[a] - u[b]) / dy
-        gam[f] = gm
-        mu = rho * d * sT * f2_s(nfc, eta, alpha, nu0)
-        D[R_TAUF, f] = frictional_stress(nfc, P) * sinphi * sgn(gm, P[EPS_G], -1.0)
-        tau[f] = mu * gm + D[R_TAUF, f]
-        qq = -rho * d * sT * f3_s(nfc, eta, nu0) * (T[a] - T[b]) / dy
-        if P[SW_GRADNU] > 0.5:
-            qq -= rho * d * Tfc * sT * f4_s(nfc, eta, nu0) * (nu[a] - nu[b]) / dy
-        q[f] = qq
-        pf[f] = mu * gm * gm
-    # walls
-    res = np.empty(NWALL)
-    ediss = np.empty(2)
-    c1 = np.empty(3)
-    c2 = np.empty(3)
     S = D[R_SCAL]
-    for top in (True, False):
-        if top:
-            i1, i2, U, sig = 0, 1, Ut, N
-        else:
-            i1, i2, U, sig = K - 1, K - 2, Ub, N + g * M
-        c1[0] = u[i1]
-        c1[1] = T[i1]
-        c1[2] = nu[i1]
-        c2[0] = u[i2]
-        c2[1] = T[i2]
-        c2[2] = nu[i2]
-        y1 = 0.5 * dm / (rho * nu[i1])
-        y2 = y1 + 0.5 * dm / rho * (1.0 / nu[i1] + 1.0 / nu[i2])
-        uw, Tw, wok = wall_solve(top, U, sig, c1, c2, y1, y2, P, res)
-        ok = ok and wok
-        fidx = 0 if top else K
-        tau[fidx] = res[W_TAU]
-        D[R_TAUF, fidx] = res[W_TAUF]
-        q[fidx] = res[W_Q]
-        pf[fidx] = res[W_WORK] / y1
-        # dissipation per unit mass at the wall (W/kg), for the cell integral below
-        ediss[0 if top else 1] = dissipation_per_mass(res[W_NU], Tw, P)
-        gam[fidx] = res[W_DUDY]
-        if top:
-            S[S_UWT], S[S_TWT], S[S_NUWT], S[S_DT], S[S_WT] = uw, Tw, res[W_NU], res[W_DISS], res[W_SLIPWORK]
-        else:
-            S[S_UWB], S[S_TWB], S[S_NUWB], S[S_DB], S[S_WB] = uw, Tw, res[W_NU], res[W_DISS], res[W_SLIPWORK]
-    ecell = np.empty(K)
-    for j in range(K):
-        heat[j] = cell_work(j, K, pf, gam, nu, T, dm, P)
-        ecell[j] = dissipation_per_mass(nu[j], T[j], P)
     # cell balances
+    dsig = np.empty(K)  # ∂σ/∂ν per cell (Pa)
+    fr1c = np.empty(K)  # ρ_p f1 per cell (kg/m³): p_c = ρ_p f1 T
     H = 0.0
     wsum = 0.0
     asum = 0.0
     for j in range(K):
         nj = nu[j]
         Tj = T[j]
-        sT = math.sqrt(Tj + Tf)
         du[j] = (tau[j] - tau[j + 1]) / dm
-        diss = dm * cell_dissipation(j, K, ecell, ediss, P)
-        D[R_DISS, j] = diss
+        diss = D[R_DISS, j]
         E = q[j + 1] - q[j] + heat[j] - diss
-        pc = rho * f1_s(nj, eta, nu0) * Tj
+        fr1 = rho * f1_s(nj, eta, nu0)
+        pc = fr1 * Tj
         D[R_PC, j] = pc
         D[R_NF, j] = frictional_stress(nj, P)
         signu = dsigma_dnu(nj, Tj, P)
+        dsig[j] = signu
+        fr1c[j] = fr1
         c = pc / (rho * nj * nj * signu) if P[SW_COMPRESSION] > 0.5 else 0.0
-        den = 1.5 + c * rho * f1_s(nj, eta, nu0)
+        den = 1.5 + c * fr1
         # Tdot = a + b Ndot; in volume mode Ndot follows from dH/dt = 0
         a_j = E / dm / den
         b_j = c / den
@@ -216,7 +279,6 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         D[R_COMP, j] = b_j  # provisional storage of b_j
         H += dm / (rho * nj)
         wj = 1.0 / (nj * nj * signu)
-        fr1 = rho * f1_s(nj, eta, nu0)
         wsum += wj * (1.0 - fr1 * b_j)
         asum += wj * fr1 * a_j
     if P[MODE_VOLUME] > 0.5:
@@ -225,8 +287,7 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         b_j = D[R_COMP, j]
         Tdot = dw[j] + b_j * Ndot
         nj = nu[j]
-        signu = dsigma_dnu(nj, T[j], P)
-        nudot = (Ndot - rho * f1_s(nj, eta, nu0) * Tdot) / signu
+        nudot = (Ndot - fr1c[j] * Tdot) / dsig[j]
         D[R_COMP, j] = dm * D[R_PC, j] * nudot / (rho * nj * nj) if P[SW_COMPRESSION] > 0.5 else 0.0
         dw[j] = Tdot / T[j]
     if Mdot != 0.0:

@@ -32,6 +32,7 @@ from ..io import netcdf
 from ..io.scene import Scene, load_scene
 from ..models.base import ShearModel
 from ..models.bins import LockedLayer
+from ..models.inertial import InertialShearPDE
 from ..models.locked import LockedLayerPDE
 from ..models.shear import GranularShearPDE
 from ..physics.params import ParameterError
@@ -42,6 +43,8 @@ from ..solve.trackers import ProgressTracker, RecordTracker, SteadyStateTracker
 SOLVERS = {
     "bdf": ("transient-bdf", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"]}),
     "radau": ("transient-radau", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"]}),
+    "cvode": ("transient-cvode", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"],
+                                            "max_order": 2}),
     "explicit": ("runge-kutta", lambda r: {"adaptive": True, "tolerance": r["rtol"], "backend": "numba"}),
 }
 
@@ -68,8 +71,13 @@ class RunResult:
 
 
 def make_model(scene: Scene) -> ShearModel:
-    """The model of a scene: complete shearing, or a shear layer over a locked layer."""
+    """The model of a scene: complete shearing (quasi-static or with vertical inertia), or a
+    shear layer over a locked layer."""
     m = scene.material
+    if scene.physics.vertical_inertia:
+        r = scene.data["run"]
+        return InertialShearPDE(m, scene.physics, M=m.M_T, u_L=scene.u_L, N=scene.N, plate_mass=scene.plate_mass,
+                                atol_v=float(r["atol_u"]), atol_z=float(r["atol_lnT"]))
     if scene.preparation == "none":
         return GranularShearPDE(m, scene.physics, M=m.M_T, u_L=scene.u_L, N=scene.N, mode=scene.mode,
                                 H_target=scene.H_target)
@@ -86,7 +94,8 @@ def initial_state(scene: Scene, eq: ShearModel, grid):
     if ini["state"] == "rest":
         return eq.state(grid, np.zeros(K), np.full(K, float(ini["T"])))
     ph = scene.physics.replace(eps_shear=0.0, eps_slip=0.0)
-    kw = {"H": scene.H_target} if scene.mode == "volume" else {"N": scene.N(0.0)}
+    # in load mode the plate's weight (0 for a massless plate) adds to the load on the sample
+    kw = {"H": scene.H_target} if scene.mode == "volume" else {"N": scene.N(0.0) + scene.plate_weight}
     r = steady.solve_layer(scene.material, scene.u_L(0.0), M=eq.M, points=K, physics=ph, **kw)
     return eq.state(grid, r.u, r.T)
 
@@ -99,18 +108,12 @@ def make_solver(scene: Scene, eq: ShearModel):
     return SolverBase.from_name(name, eq, **kwargs(scene.data["run"]))
 
 
-def _read_restart(path) -> "object":
-    p = Path(path)
-    if not p.is_file():
-        raise ParameterError(f"restart file '{p}' does not exist")
+def _read_restart(path):
+    netcdf.check_restart(path)
     try:
-        ds = netcdf.open_dataset(p)
-    except Exception as e:  # netCDF4/HDF5 raise OSError, xarray ValueError for non-netCDF input
-        raise ParameterError(f"restart file '{p}' is not a readable netCDF file (truncated or another format): "
-                             f"{type(e).__name__}") from None
-    if "scene_source" not in ds.attrs or "time" not in ds.dims or ds.sizes["time"] == 0 or "lnT" not in ds:
-        raise ParameterError(f"restart file '{p}' was not written by a transient run (no scene, state or records)")
-    return ds
+        return netcdf.open_dataset(path)
+    except Exception as e:  # noqa: BLE001 - netCDF4/HDF5 raise OSError, xarray ValueError
+        raise ParameterError(f"restart file '{path}' cannot be read: {type(e).__name__}: {e}") from None
 
 
 class Run:
@@ -132,15 +135,21 @@ class Run:
         run = scene.data["run"]
         self.K = int(run["points"])
         self.eq = make_model(scene)
-        if run["solver"] == "explicit" and self.eq.n_extra:
-            raise ParameterError("parameter 'run.solver' = 'explicit' cannot integrate a locked layer (its mass is "
-                                 "an extra unknown); use 'bdf' or 'radau'")
         self.grid = self.eq.grid(self.K)
+        if run["solver"] == "explicit" and self.eq.n_extra:
+            raise ParameterError(f"parameter 'run.solver' = 'explicit' cannot integrate extra unknowns ("
+                                 f"{self.eq.extra_names[0]}, ...: a locked layer's mass, the vertical state of "
+                                 f"vertical inertia); use 'bdf', 'radau' or 'cvode'")
         self.t0 = 0.0
         if old is not None:
             if old.sizes["cell"] != self.K:
                 raise ParameterError(f"parameter 'run.points' = {self.K} differs from the {old.sizes['cell']} cells "
                                      f"of the restart file")
+            missing = [k for k in self._names() if k not in old.variables]
+            if missing:
+                raise ParameterError(f"the restart file has no {', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''}"
+                                     f": it was written by another model (a locked layer, physics.vertical_inertia "
+                                     f"switched); start a new run")
             last = {k: old[k].values[-1] for k in old.data_vars if "time" in old[k].dims}
             self.t0 = float(old.time.values[-1])
             self.eq.restore(last)
@@ -188,11 +197,10 @@ class Run:
 
     def run(self) -> RunResult:
         """Integrate the scene and write its file (and the PNG summary next to it)."""
-        stop.clear()
+        if not self.handle_signals:
+            stop.clear()  # a worker's run starts clean; under signal handling a pending request stands
         sc = self.scene
         run, outp = sc.data["run"], sc.data["output"]
-        if math.isfinite(run["wall_limit"]):
-            stop.set_deadline(float(run["wall_limit"]))
         interval = float(outp["interval"])
         names = self._names()
         file = None
@@ -245,6 +253,8 @@ class Run:
 
         guard = stop.handling_signals(announce) if self.handle_signals else contextlib.nullcontext()
         with guard:
+            if math.isfinite(run["wall_limit"]):  # inside the guard: entering it starts a fresh request
+                stop.set_deadline(float(run["wall_limit"]))
             try:
                 ctl.run(self.state)
                 reason = stop.requested()
@@ -275,13 +285,16 @@ class Run:
             stepping = float(self.solver.info.get("wall_time_steps", prof.get("solver", 0.0)))
             tracking = rec_tr.wall + steady_tr.wall + (prog.wall if prog else 0.0)
             settled = steady_tr.settled_at
-            flush(rec_tr.flushed, len(rec_tr.times)) if rec_tr.flushed < len(rec_tr.times) else None
+            if rec_tr.flushed < len(rec_tr.times):
+                flush(rec_tr.flushed, len(rec_tr.times))
             last = self._last_record(file)
             warnings = self.eq.final_warnings(last, status == "steady") if last is not None else []
             extra = {"wall_time_s": wall, "cpu_time_s": cpu, "wall_time_stepping_s": stepping,
                      "wall_time_tracking_s": tracking, "wall_time_output_s": out_wall[0],
                      "t_settled": settled if settled is not None else -1.0,
                      "stop_reason": reason or "none", "steady_checks": steady_tr.evaluations}
+            if last is not None:
+                extra.update(self.eq.final_attrs(last))
             if warnings:
                 extra["warning"] = " | ".join(warnings)
             if hasattr(self.eq, "events"):

@@ -10,10 +10,12 @@ What a model provides:
 
 * ``evaluate(data, t, extra)`` → :class:`Evaluation` (rates, named diagnostics, ok);
 * ``ode_functions(K)`` → ``(fun, jac)`` of the flattened ODE for scipy's steppers (NaN
-  rates where the operator failed, so that a stepper shortens its step);
-* ``make_post_step_hook`` (py-pde's hook, called by every solver after an accepted step):
-  bookkeeping between steps; it sets ``post_step_data["restart"]`` when the right-hand
-  side changed discontinuously, so that a multistep method starts afresh;
+  rates where the operator failed, so that a stepper shortens its step), and
+  ``jacobian_sparsity(K)``, the pattern of jac (None: dense);
+* ``make_post_step_hook`` where a model needs bookkeeping between steps (py-pde's hook,
+  called by every solver after an accepted step; a model without it has none): it sets
+  ``post_step_data["restart"]`` when the right-hand side changed discontinuously, so that
+  a multistep method starts afresh;
 * ``event_functions(K)`` → ``ev(t, y)`` (an array) or None, and ``handle_event(t, y, k)``:
   switches of the model's law at state events. After each accepted step an implicit
   stepper looks for upward zero crossings of ``ev`` inside the step (on its dense output),
@@ -61,6 +63,9 @@ class ShearModel(PDEBase):
     explicit_time_dependence = True
     check_implementation = False
     extra_names: tuple[str, ...] = ()
+    #: how many of the extra unknowns are blocks of one value per cell, stored first (the
+    #: CVODE stepper interleaves them with the fields to keep the Jacobian banded)
+    cell_blocks: int = 0
 
     def __init__(self, mat: Material, physics: Physics, u_L: History, N: History, mode: str = "load"):
         super().__init__()
@@ -120,14 +125,15 @@ class ShearModel(PDEBase):
         """(fun, jac) of the flattened ODE for scipy's implicit steppers (see module docstring)."""
         raise NotImplementedError
 
-    def make_post_step_hook(self, state, backend="numpy"):
-        """py-pde's post-step hook: ``hook(state_data, t, post_step_data)``. The default
-        does nothing and never asks for a restart."""
+    def jacobian_sparsity(self, K: int):
+        """Structural pattern of the Jacobian of ``ode_functions(K)`` (scipy.sparse, in the
+        order of y), or None where it is dense: block-tridiagonal in load mode without extra
+        unknowns (each cell couples to its two neighbours), dense otherwise."""
+        if self.n_extra == 0 and self.mode == "load":
+            from ..discrete.jacobian import sparsity_pattern
 
-        def hook(state_data, t, post_step_data):
-            return state_data, post_step_data
-
-        return hook, {"restart": False}
+            return sparsity_pattern(K)
+        return None
 
     def event_functions(self, K: int):
         """``ev(t, y)`` → array of event values of the law in force (an event is an upward
@@ -173,6 +179,10 @@ class ShearModel(PDEBase):
     def restore(self, last: dict) -> None:
         """Restore the extra state from the last record of a file (name → value of
         :meth:`records`' variables at that record)."""
+
+    def final_attrs(self, rec: dict) -> dict:
+        """Attributes of the end state written to the file (``rec``: the last record's variables)."""
+        return {}
 
     def final_warnings(self, rec: dict, settled: bool) -> list[str]:
         """Warnings about the end state of a run (``rec``: the last record's variables)."""

@@ -81,8 +81,12 @@ LAW_NAMES = {LAW_RATE: "rate", LAW_HELD: "held", LAW_YIELD: "yield", LAW_REDEPOS
 LAW_SIGN = {LAW_RATE: 0.0, LAW_HELD: 0.0, LAW_YIELD: 1.0, LAW_REDEPOSIT: -1.0}
 # relative perturbation of the directional differences of the interface condition
 _FD_REL = 1e-5
-#: default relaxation time (s) of the residual of the limit's constraint (``_limit_rate``)
-TAU_G = 1e-6
+#: relaxation time (s) of the residual of the limit's constraint (``_limit_rate``). Converged,
+#: not tuned: settled states agree to 2e-6 relative for τ_G from 1e-6 to 1e-2 s (the 1000 Pa
+#: staircase 2 → 0.25 → 0.1 m/s through redeposition: M_s = 0.405026 and 0.244913 M_T; the
+#: 0.02 s start-up of partial_glass: 10.02798 kg/m²; docs/numerics.md §11); the transient
+#: lag of the constraint is τ_G dG/dt, and steps grow with τ_G (559 against 380 steps at 1e-2).
+TAU_G = 1e-4
 #: a held interface yields (or redeposits) again only once the stress has moved beyond where
 #: it stopped by this fraction of the strength (of the sliding friction): on a settled layer
 #: the integrator's noise would otherwise switch it on and off at every step with nothing
@@ -117,7 +121,7 @@ def _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res):
 
 
 @jit
-def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, P, bnu, bkind, dmb, lawp):
+def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bnu, bkind, dmb, lawp):
     r"""dM_s/dt (kg m⁻² s⁻¹) that keeps the active interface condition G = 0 (``_gap``).
     Along the evolution dG/dt = a + b Ṁ_s, with
 
@@ -127,12 +131,17 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, P, bnu, b
                                     of the cells and R, the remap per unit Ṁ_s, which brings
                                     in material at u_L, T_in, or takes out the bottom cell's),
 
-    and Ṁ_s = −(a + G/τ_G)/b, so that dG/dt = −G/τ_G: G = 0 is kept, and whatever the
-    discretisation leaves of it decays in τ_G (``tau_G``, s; docs/numerics.md §11: the
+    and Ṁ_s = −(a + (G − G0)/τ_G)/b, so that d(G − G0)/dt = −(G − G0)/τ_G: G = G0 is kept,
+    and whatever the discretisation leaves of it decays in τ_G. G0 (Pa) is G where the set
+    was entered (the event margin, ~1e-6 of the strength, see ``EVENT_MARGIN``): relaxing
+    that to zero at once would kick the two lowest cells, and the kick made redeposition
+    stop and restart every few hundred µs (docs/numerics.md §11) (``tau_G``, s; docs/numerics.md §11: the
     settled state does not depend on it). G depends on the state only through the two
     lowest cells, so a and b are central differences of G along (f, 1) and (R, 1), each
-    perturbation a relative 1e-5 of the scale of the quantity it moves. Returns NaN if
-    b ≥ 0: moving the interface would then raise the excess it should remove."""
+    perturbation a relative 1e-5 of the scale of the quantity it moves. Returns
+    (Ṁ_s, −a/b): the second is the speed that keeps G where it is, free of the G/τ_G
+    correction (whose 1/τ_G amplifies any error of the state: the events use it). Both are
+    NaN if b ≥ 0: moving the interface would then raise the excess it should remove."""
     K = u.size
     dm = Ms / K
     res = np.empty(NWALL)
@@ -141,7 +150,7 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, P, bnu, b
     sw = _FD_REL
     sN = _FD_REL * N
     sM = _FD_REL * Ms
-    G = _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res)
+    G = _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res) - G0
     # a: along the frozen-interface evolution
     r = max(abs(du[K - 1]) / su, abs(du[K - 2]) / su, abs(dw[K - 1]) / sw, abs(dw[K - 2]) / sw,
             abs(Ndot) / sN, abs(Ubdot) / su)
@@ -167,12 +176,12 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, P, bnu, b
               K, N, Ub, P, bnu, bkind, dmb, lawp, res)
     b = sgn * (gp - gm) / (2.0 * h)  # ∂G/∂Ṁ_s per unit (signed) Ṁ_s
     if not b < 0.0:
-        return math.nan
-    return -(a + G / tau_G) / b
+        return math.nan, math.nan
+    return -(a + G / tau_G) / b, -a / b
 
 
 @jit
-def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, out, D, evs):
+def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, out, D, evs):
     """Rates of [u, ln T, M_s] of the shear layer under the interface law ``law`` (LAW_*);
     ``ti`` (s): the rate constant t_i of the finite-rate law, or τ_G of the limit's
     constraint (``_limit_rate``); ``evs`` (2) receives the law's event values (see
@@ -207,17 +216,17 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkin
         if Ms > Mseed * (1.0 + 1e-9) and Sc > 0.0:
             evs[1] = (Sc - Sb) / Sc
     else:
-        rate = _limit_rate(law, u, w, out[:K], out[K:2 * K], Ms, N, Ndot, Ub, Ubdot, Tin, ti, P, bnu, bkind, dmb,
-                           lawp)
+        rate, natural = _limit_rate(law, u, w, out[:K], out[K:2 * K], Ms, N, Ndot, Ub, Ubdot, Tin, ti, G0, P,
+                                    bnu, bkind, dmb, lawp)
         if not math.isfinite(rate):
             ok = False
         if law == LAW_YIELD:
             # events: the interface would have to move back up; the whole sample shears
-            evs[0] = -rate / MT
+            evs[0] = -natural / MT
             evs[1] = Ms / MT - (1.0 - 1e-9)
         else:
             # events: the interface would have to move down; only the seed is left
-            evs[0] = rate / MT
+            evs[0] = natural / MT
             evs[1] = (Mseed - Ms) / MT
     out[2 * K] = rate
     set_mass_rate(D, rate)
@@ -228,7 +237,7 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkin
 
 
 @jit
-def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, D, uscale):
+def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, D, uscale):
     """Dense Jacobian of ``_layer_rates`` by forward differences (steps as in
     :func:`transient.discrete.jacobian.du_step`). Under a moving set of the limit the rates
     are F = F_op(y) + r(y) Ṁ_s(y), with r the remap per unit Ṁ_s (and 1 in the M_s row), and
@@ -241,7 +250,7 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, b
     f0 = np.empty(n)
     f1 = np.empty(n)
     evs = np.empty(2)
-    _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, f0, D, evs)
+    _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, f0, D, evs)
     moving = law == LAW_YIELD or law == LAW_REDEPOSIT
     Md0 = f0[2 * K]
     J = np.zeros((n, n))
@@ -264,7 +273,7 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, b
                 op.add_remap(yp[:K], np.exp(yp[K:2 * K]), Ms / K, Md0, Ub, Tin, f1[:K], f1[K:2 * K])
             f1[2 * K] = Md0
         else:
-            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
         for i in range(n):
             J[i, j] = (f1[i] - f0[i]) / hh
         yp[j] = y[j]
@@ -288,10 +297,10 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, b
                 j = 2 * K
                 h = 1e-4 * y[j]
             yp[j] = y[j] + h
-            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
             Mp = f1[2 * K]
             yp[j] = y[j] - h
-            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
             yp[j] = y[j]
             dM = (Mp - f1[2 * K]) / (2.0 * h)
             if math.isfinite(dM):
@@ -385,7 +394,9 @@ class LockedLayerPDE(ShearModel):
         #: (docs/numerics.md §11: the settled state does not depend on it)
         self.tau_G = TAU_G
         #: (t, law) at every switch of the limit's set, for the records of the past
-        self.law_journal: list[tuple[float, int]] = []
+        self.law_journal: list[tuple[float, int, float]] = []
+        #: G where the moving set in force was entered (Pa; see ``_limit_rate``)
+        self.G0 = 0.0
         self._held_offset = np.zeros(2)  # see event_functions
         self.T_in = float(T_in)
         self.P = param_vector(mat, physics, bottom="interface")
@@ -409,26 +420,26 @@ class LockedLayerPDE(ShearModel):
     def extra_atol(self) -> np.ndarray:
         return np.array([1e-8 * self.mat.M_T])
 
-    def _args(self, t, bins=None, law=None):
+    def _args(self, t, bins=None, law=None, G0=None):
         nu, kind = (self.locked.nu, self.locked.kind) if bins is None else bins
         return (self.N(t), self.N.slope(t), self.u_L(t), self.u_L.slope(t), self.P, self.mat.M_T, self.M_seed,
-                self.law if law is None else law, self.yield_time if self.law == LAW_RATE else self.tau_G, self.T_in,
-                nu, kind, self.locked.dmb,
-                self.lawp)
+                self.law if law is None else law, self.yield_time if self.law == LAW_RATE else self.tau_G,
+                self.G0 if G0 is None else G0, self.T_in, nu, kind, self.locked.dmb, self.lawp)
 
     # rates --------------------------------------------------------------------------
     def evaluate(self, data: np.ndarray, t: float, extra=None, context=None) -> Evaluation:
         """Rates and diagnostics; ``extra`` = [M_s] (kg/m², default the current one),
-        ``context`` = (ν, kind, law) of the bins and the interface law as the right-hand side
-        saw them at t (for stored states of the past, see :meth:`LockedLayer.as_of` and
-        :meth:`law_as_of`). The rate of M_s is ``diag.M_s_dot``."""
+        ``context`` = (ν, kind, law, G0) of the bins, the interface law and its constraint
+        offset as the right-hand side saw them at t (for stored states of the past, see
+        :meth:`LockedLayer.as_of` and :meth:`law_as_of`). The rate of M_s is ``diag.M_s_dot``."""
         K = data.shape[1]
         M_s = self.M_s if extra is None else float(np.atleast_1d(extra)[0])
         y = np.concatenate([np.ravel(data), [M_s]])
         out = np.empty(2 * K + 1)
         D = op.new_diag(K)
-        bins, law = (None, None) if context is None else (context[:2], context[2] if len(context) > 2 else None)
-        ok = _layer_rates(y, K, *self._args(t, bins, law), out, D, np.empty(2))
+        bins, law, G0 = (None, None, None) if context is None else \
+            (context[:2], context[2] if len(context) > 2 else None, context[3] if len(context) > 3 else None)
+        ok = _layer_rates(y, K, *self._args(t, bins, law, G0), out, D, np.empty(2))
         return Evaluation(out[:2 * K].reshape(2, K), Diagnostics(D, K), bool(ok))
 
     def ode_functions(self, K: int):
@@ -474,9 +485,11 @@ class LockedLayerPDE(ShearModel):
         seed), each less what it was when the interface was last held, if that was ≥ 0, and
         less ``EVENT_MARGIN`` (a layer held where it stopped, on the line or at a
         redeposition point, yields or redeposits again only once the stress moves beyond
-        where it stopped). Yielding:
-        −Ṁ_s/M_T (the interface would have to move back up) and M_s/M_T − 1 (all of the
-        sample shears). Redepositing: Ṁ_s/M_T and (M_seed − M_s)/M_T. None under the
+        where it stopped). Yielding: −Ṁ*/M_T (the interface would have to move back up; Ṁ*
+        the speed that holds the constraint's residual where it is, see ``_limit_rate``:
+        the full speed's correction G/τ_G would turn every error of a dense-output state into
+        a spurious crossing) and M_s/M_T − 1 (all of the sample shears). Redepositing:
+        Ṁ*/M_T and (M_seed − M_s)/M_T. None under the
         finite-rate law (it has no events)."""
         if self.law == LAW_RATE:
             return None
@@ -503,6 +516,8 @@ class LockedLayerPDE(ShearModel):
         if k is None:
             e = self.event_functions(K)(t, y)
             k = 0 if e[0] >= 0.0 else (1 if e[1] >= 0.0 else None)
+            if k is None and self.law in (LAW_YIELD, LAW_REDEPOSIT):
+                self.G0 = self.constraint(t, y)  # a restart keeps the constraint where it is
         if k is not None:
             if self.law == LAW_HELD:
                 self.law = LAW_YIELD if k == 0 else LAW_REDEPOSIT
@@ -510,25 +525,37 @@ class LockedLayerPDE(ShearModel):
                     self.law = LAW_HELD
             else:
                 self.law = LAW_HELD
+            if self.law in (LAW_YIELD, LAW_REDEPOSIT):
+                self.G0 = self.constraint(t, y)
             if self.law == LAW_HELD:
                 # held from here: its events count from where the stress is now (the
                 # constraint it left holds to ~1e-9 of its scale), plus EVENT_MARGIN
                 self._held_offset = np.maximum(self._raw_events(K, LAW_HELD)(t, y), 0.0) + EVENT_MARGIN
         if self.law != law0:
-            self.law_journal.append((float(t), self.law))
+            self.law_journal.append((float(t), self.law, self.G0))
             self.events.append((float(t), "interface " + LAW_NAMES[self.law], float(y[-1])))
         return y
 
-    def law_as_of(self, times) -> list[int]:
-        """The interface law in force at each of ``times`` (s); a switch at t_e counts from t_e on."""
+    def law_as_of(self, times) -> list[tuple[int, float]]:
+        """(law, G0 in Pa) of the interface in force at each of ``times`` (s); a switch at t_e
+        counts from t_e on."""
         times = np.asarray(times, float)
         law0 = LAW_RATE if self.yield_time > 0 else LAW_HELD
         if not self.law_journal:
-            return [self.law] * times.size if self.law == LAW_RATE else [law0] * times.size
+            return [(self.law, self.G0)] * times.size if self.law == LAW_RATE else [(law0, 0.0)] * times.size
         te = np.array([j[0] for j in self.law_journal])
-        laws = [law0] + [j[1] for j in self.law_journal]
+        laws = [(law0, 0.0)] + [(j[1], j[2]) for j in self.law_journal]
         idx = np.searchsorted(te, times, side="right")
         return [laws[i] for i in idx]
+
+    def constraint(self, t: float, y: np.ndarray, law: int | None = None) -> float:
+        """G (Pa) of the moving set ``law`` (default: the one in force) at t (s) in the
+        flattened state y: S_b − S_y yielding, S_b − S_c redepositing."""
+        K = (y.size - 1) // 2
+        law = self.law if law is None else law
+        L = self.locked
+        return float(_gap(law, y[K - 1], y[K - 2], y[2 * K - 1], y[2 * K - 2], float(y[2 * K]), K, self.N(t),
+                          self.u_L(t), self.P, L.nu, L.kind, L.dmb, self.lawp, np.empty(NWALL)))
 
     def make_evolution_rate(self, state, backend):
         raise NotImplementedError("a shear layer over a locked layer has an extra unknown (its mass) that "
@@ -749,14 +776,15 @@ class LockedLayerPDE(ShearModel):
             K = s.shape[1]
             M_lay = float(extras[i][0])
             nu_t, kind_t = seen[i]
-            bud, ev = self.budgets(s, t, M_lay, (nu_t, kind_t, laws[i]))
+            law_t, G0_t = laws[i]
+            bud, ev = self.budgets(s, t, M_lay, (nu_t, kind_t, law_t, G0_t))
             state_b, nu_b = snapshots[i]
             r = layer_record(self, ev, s, t, M_lay / K, self.locked.height_below(M_lay, nu_b))
             r.update(bud)
             no_layer = M_lay <= 2.0 * self.M_seed
             M_lock = self.locked.mass_locked(M_lay, nu_b)
             d = ev.diag
-            moving = LAW_SIGN[laws[i]] if laws[i] != LAW_RATE else float(np.sign(d.M_s_dot))
+            moving = LAW_SIGN[law_t] if law_t != LAW_RATE else float(np.sign(d.M_s_dot))
             r.update({"M_s": 0.0 if no_layer else M_lay, "Delta": 0.0 if no_layer else d.H,
                       "M_layer": M_lay, "M_locked": M_lock, "mass_defect": (M_lay + M_lock) - self.mat.M_T,
                       "state_locked": np.zeros(K), "bin_state": state_b, "bin_nu": nu_b,

@@ -10,7 +10,8 @@ from ..discrete import operator as op
 from ..discrete.jacobian import block_jacobian, block_to_sparse, dense_jacobian
 from ..discrete.layout import Diagnostics
 from ..discrete.parameters import param_vector
-from ..physics.history import History, slope_at, value_at
+from ..physics.history import History
+from ..physics.history_jit import slope_at, value_at
 from ..physics.params import Material
 from ..physics.switches import Physics
 from .base import Evaluation, ShearModel, fixed_mass_budgets, layer_record, stack
@@ -40,11 +41,12 @@ class GranularShearPDE(ShearModel):
     :math:`u_L(t)`). Mass is conserved exactly: every cell keeps its mass.
 
     The normal-stress balance is the quasi-static vertical momentum: the acoustic time
-    :math:`\sqrt{\rho_p \nu H^2 / (\partial\sigma/\partial\nu)}` ≈ 1e-3 s (glass at 1000 Pa,
-    ∂σ/∂ν ≈ 2e5 Pa) is below the shear-diffusion time of the layer (≈ 0.1 s), so the model
-    describes processes slower than about 10 ms (docs/model.md §5.2); the bulk-viscous normal
-    stress is dropped with it, consistently in σ_yy and in the energy balance (it vanishes
-    in every steady state).
+    :math:`\int dy/c`, :math:`c = \sqrt{(\partial\sigma/\partial\nu)/\rho_p}`, ≈ 1.5e-3 s (glass at
+    1000 Pa, ∂σ/∂ν ≈ 2e5 Pa) is below the shear-diffusion time of the layer (≈ 0.1 s), so the
+    model describes processes slower than about 10 ms (docs/model.md §5.2); the bulk-viscous
+    normal stress is dropped with it, consistently in σ_yy and in the energy balance (it
+    vanishes in every steady state). With vertical inertia:
+    :class:`~transient.models.inertial.InertialShearPDE`.
 
     Load mode: N(t) is prescribed, H(t) follows. Volume mode: H = H_target is held and
     N(t) is what makes the cells fill it. Fields ``u`` (m/s) and ``lnT`` (ln of T in
@@ -137,28 +139,50 @@ class GranularShearPDE(ShearModel):
     def records(self, times, states, extras, snapshots):
         rows = []
         for t, s in zip(times, states):
-            K = s.shape[1]
-            dm = self.M / K
             ev = self.evaluate(s, t)
-            r = layer_record(self, ev, s, t, dm)
-            r.update(fixed_mass_budgets(ev, s, dm))
-            gam = np.abs(ev.diag.dudy)
-            locked = (gam[:-1] < self.lock_rate) & (gam[1:] < self.lock_rate)
-            r["state_locked"] = locked.astype(float)
-            r["M_s"] = dm * np.count_nonzero(~locked)
-            r["Delta"] = float(np.sum(dm / (self.mat.rho_p * ev.diag.nu[~locked])))
-            if self.mode == "volume":
-                r["gap"] = self.H_target - r["H"]
-            rows.append(r)
+            rows.append(self.layer_row(ev, s, t))
         return stack(rows, self.output_variables())
+
+    def layer_row(self, ev: Evaluation, s: np.ndarray, t: float) -> dict:
+        """The output variables of one record of the layer (state s (2, K) at t in s, its
+        evaluation ev): profiles, series, the x-momentum and PT-energy budgets, the locked cells."""
+        K = s.shape[1]
+        dm = self.M / K
+        r = layer_record(self, ev, s, t, dm)
+        r.update(fixed_mass_budgets(ev, s, dm))
+        gam = np.abs(ev.diag.dudy)
+        locked = (gam[:-1] < self.lock_rate) & (gam[1:] < self.lock_rate)
+        r["state_locked"] = locked.astype(float)
+        r["M_s"] = dm * np.count_nonzero(~locked)
+        r["Delta"] = float(np.sum(dm / (self.mat.rho_p * ev.diag.nu[~locked])))
+        if self.mode == "volume":
+            r["gap"] = self.H_target - r["H"]
+        return r
+
+    def stuck_walls(self, rec: dict) -> list[str]:
+        """Walls that do not slide in a record: slip below 100 ε_slip, where the smoothed
+        Coulomb wall law creeps and its width, not the physics, sets the slip (with the exact
+        law such a wall is stuck). Empty without wall slip or with the plate at rest."""
+        if not self.physics.wall_slip or self.physics.eps_slip <= 0 or not float(rec["u_L"]) > 0:
+            return []
+        lim = 100.0 * self.physics.eps_slip
+        return [w for w in ("upper", "lower") if abs(float(rec[f"slip_{w}"])) < lim]
+
+    def final_attrs(self, rec: dict) -> dict:
+        return {"locked_fraction_final": 1.0 - float(rec["M_s"]) / self.M,
+                "stuck_walls": ",".join(self.stuck_walls(rec)) or "none"}
 
     def final_warnings(self, rec: dict, settled: bool) -> list[str]:
         out = []
-        locked = float(np.mean(rec["state_locked"]))
+        locked = 1.0 - float(rec["M_s"]) / self.M  # the series is kept whatever the output switches
         if settled and locked > 0:
             out.append(f"{100 * locked:.0f} % of the cells are locked in the settled state (shear rate below "
                        f"{self.lock_rate:g} 1/s): complete shearing has no steady solution here (below the "
                        f"terminus); a preparation with a locked layer models partial shearing")
+        for w in self.stuck_walls(rec) if settled else []:
+            out.append(f"the {w} plate does not slide in the settled state (slip {float(rec[f'slip_{w}']):.2g} m/s, "
+                       f"below 100 eps_slip, where the smoothed wall law creeps): with the exact law this is a "
+                       f"stuck wall, not a complete-shearing steady state")
         if self.mode == "volume":
             gap = self.H_target - float(rec["H"])
             if gap > 1e-6 * self.H_target:

@@ -14,7 +14,8 @@ Dimensionless functions of the solids fraction ν (η = (1 + e_p)/2, ν0 = 0.65)
     f5 = 48/√π η(1−η) ν² g0
     N_f = Fr/(ν0 − ν)^n                     (Pa; onset form Fr (ν−ν_min)^m/(ν0−ν)^n)
 
-Dimensional quantities (SI, T the granular temperature in m²/s²) are in :mod:`transient.stress`.
+Dimensional quantities (SI, T the granular temperature in m²/s²) are formed where they are used, in
+:mod:`transient.discrete.operator` and :mod:`transient.discrete.walls` (docs/model.md §3 lists them).
 Every ``d*`` function is the analytic ν-derivative of the function of the same name.
 """
 
@@ -144,6 +145,33 @@ def df5_s(nu, eta, nu0):
 
 
 @jit
+def fzeta_s(nu, eta, alpha, nu0):
+    """Longitudinal (bulk + 4/3 shear) viscosity of the normal stress, dimensionless:
+    ζ = η μ_b + (4/3) μ_c = ρ_p d √T fζ, fζ = η 8 ν² g0/(3√π) + (4/3) f2, with
+    μ_b = (256/5π) μ ν² g0 = (8/(3√π)) ρ_p d √T ν² g0 (docs/model.md §2.2, §13)."""
+    return 8.0 * eta * nu * nu * g0_s(nu, nu0) / (3.0 * SQRT_PI) + 4.0 / 3.0 * f2_s(nu, eta, alpha, nu0)
+
+
+@jit
+def transport_s(nu, eta, alpha, nu0):
+    """(f2, f3, f4) at ν in one evaluation: g0 and dg0/dν (one cube root) shared by the
+    three; the same formulas as f2_s, f3_s, f4_s (equal to round-off). For the face
+    coefficients of the operator, where all three are needed at the same ν."""
+    x = (nu / nu0) ** (1.0 / 3.0)
+    g = 1.0 / (1.0 - x)
+    gp = g * g * x / (3.0 * nu)
+    k2 = (2.0 + alpha) * 5.0 * SQRT_PI / (288.0 * eta * (2.0 - eta))
+    f2 = (k2 * (1.0 / g + 1.6 * eta * nu) * (1.0 + 1.6 * eta * (3.0 * eta - 2.0) * nu * g)
+          + (2.0 + alpha) * 8.0 * eta * nu * nu * g / (15.0 * SQRT_PI))
+    k3 = 25.0 * SQRT_PI / (16.0 * eta * (41.0 - 33.0 * eta))
+    c = 64.0 / (25.0 * math.pi) * (41.0 - 33.0 * eta) * eta * eta
+    f3 = k3 * ((1.0 / g + 2.4 * eta * nu) * (1.0 + 2.4 * eta * eta * (4.0 * eta - 3.0) * nu * g) + c * nu * nu * g)
+    e4 = 2.4 * eta * (2.0 * eta - 1.0) * (eta - 1.0)
+    f4 = k3 * (1.0 / (nu * g) + 2.4 * eta) * e4 * (2.0 * nu * g + nu * nu * gp)
+    return f2, f3, f4
+
+
+@jit
 def Nf_s(nu, Fr, n, nu0, nu_min, m_onset):
     """Frictional normal stress N_f (Pa), evaluated in logs so n = 40…80 neither under- nor overflows."""
     if Fr <= 0.0:
@@ -186,6 +214,10 @@ def _vectorize(kernel, nargs):
 
     def front(nu, *args):
         x = np.asarray(nu, dtype=float)
+        if x.ndim == 0:
+            # a scalar goes straight to the cached kernel: the array loop below is compiled
+            # anew in every process (a closure cannot be cached), ~1 s of a `steady` command
+            return float(kernel(float(x), *map(float, args)))
         pad = list(map(float, args)) + [0.0] * (5 - len(args))
         res = loop(np.atleast_1d(x), *pad)
         return float(res[0]) if x.ndim == 0 else res.reshape(x.shape)
@@ -207,6 +239,7 @@ f4 = _vectorize(f4_s, 3)
 df4 = _vectorize(df4_s, 3)
 f5 = _vectorize(f5_s, 3)
 df5 = _vectorize(df5_s, 3)
+fzeta = _vectorize(fzeta_s, 4)
 Nf = _vectorize(Nf_s, 6)
 dNf = _vectorize(dNf_s, 6)
 
@@ -217,6 +250,7 @@ f3.__doc__ = "f3(nu, eta, nu0): PT conductivity kappa = rho_p d sqrt(T) f3."
 f4.__doc__ = "f4(nu, eta, nu0): grad-nu PT flux coefficient, q = -kappa dT/dy - rho_p d T^1.5 f4 dnu/dy."
 f5.__doc__ = "f5(nu, eta, nu0): dissipation I = rho_p f5 T^1.5 / d."
 Nf.__doc__ = "Nf(nu, Fr, n, nu0, nu_min, m_onset): frictional normal stress in Pa."
+fzeta.__doc__ = "fzeta(nu, eta, alpha, nu0): longitudinal viscosity eta mu_b + 4/3 mu_c = rho_p d sqrt(T) fzeta."
 
 
 def f6(nu, eta, nu0):

@@ -39,6 +39,12 @@ class Physics:
         interface rate; it converges to the limit at first order in t_i.
     seed:
         mass of the seed layer that always shears at the upper plate, as a fraction of M_T.
+    vertical_inertia:
+        off (default): the vertical momentum is quasi-static, ν follows from the
+        normal-stress balance p_c + N_f = N + g m (docs/model.md §5.2). On: the vertical
+        velocity and ν are unknowns, with the vertical momentum balance, the bulk-viscous
+        normal stress and the upper plate's equation of motion (docs/model.md §12;
+        ``transient.models.inertial``).
     source_rule:
         how the PT sources are integrated over a cell. "fourth-order" (default): Simpson's
         rule for the collisional work, the fourth-order cell mean for the dissipation.
@@ -59,6 +65,7 @@ class Physics:
     yield_time: float = 0.0
     seed: float = 2e-3
     source_rule: str = "fourth-order"
+    vertical_inertia: bool = False
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
