@@ -215,8 +215,8 @@ def steady_curves(fig_key, speeds):
         for v in ok:
             print(f"    u_L/sqrt(gd) = {v.u_L / sg:5.2f}: {v.regime:8s} N = {v.N:10.4g} Pa, S = {v.S:10.4g} Pa, "
                   f"M_s/M_T = {v.M_s / mat.M_T:.4f}, |H/H_t - 1| = {abs(v.residual):.1e}", flush=True)
-        complete_c[nu] = vp.complete_curve(mat, nu, COMPLETE_SPEEDS * sg, points=PARTIAL_CELLS)
-        complete_fr[nu] = vp.complete_curve(mat_fr, nu, COMPLETE_SPEEDS * sg, points=PARTIAL_CELLS)
+        complete_c[nu] = steady.complete_curve(mat, nu, COMPLETE_SPEEDS * sg, points=PARTIAL_CELLS)
+        complete_fr[nu] = steady.complete_curve(mat_fr, nu, COMPLETE_SPEEDS * sg, points=PARTIAL_CELLS)
     return mat, partial_c, complete_c, complete_fr
 
 

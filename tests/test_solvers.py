@@ -155,3 +155,47 @@ def test_cvode_startup_settles_on_the_steady_state():
     assert abs(r.value(5.0) - st.S) / st.S < 1e-7
     i = r.extra["solver_info"]
     assert i["steps"] > 100 and i["njev"] > 0 and i["rejected_steps"] >= 0 and i["restarts"] == 2
+
+
+class JumpingDecay(pde.PDEBase):
+    """du/dt = −u, with a post-step hook that doubles the state once, after the first accepted
+    step that ends at or past ``t_jump`` (s). The equation is linear, so the doubling commutes
+    with the decay: whenever the jump lands, u(t) = 2 u0 e^{−t} after it and u0 e^{−t} before.
+    A multistep method that carried its history across the jump would miss that."""
+
+    def __init__(self, t_jump: float):
+        super().__init__()
+        self.t_jump = t_jump
+
+    def evolution_rate(self, state, t=0):
+        return -state
+
+    def make_post_step_hook(self, state, backend="numpy"):
+        def hook(state_data, t, data):
+            if not data["t"] and t >= self.t_jump:
+                data["t"] = t
+                return 2.0 * state_data, data
+            return state_data, data
+
+        return hook, {"t": 0.0}
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("interval", [0.1, 0.013])
+def test_a_state_changed_by_the_post_step_hook_restarts_the_stepper(name, interval):
+    """The stepper restarts from the state the hook returns, also when the step that fired
+    the hook passed the tracker time (then the times before the jump are served by that
+    step, and the restart happens before the next step): every tracked value is u0 e^{−t}
+    before the jump and 2 u0 e^{−t} after it, to the tolerance, and there is one restart."""
+    grid = UnitGrid([4])
+    state = ScalarField(grid, 1.0)
+    eq = JumpingDecay(0.55)
+    solver = SolverBase.from_name(name, eq, rtol=1e-8, atol=1e-12)
+    storage = MemoryStorage()
+    Controller(solver, t_range=1.0, tracker=[storage.tracker(interval)]).run(state)
+    t_jump = solver.info["post_step_data"]["t"]
+    assert 0.55 <= t_jump < 0.75
+    for t, f in storage.items():
+        exact = np.exp(-t) * (2.0 if t >= t_jump else 1.0)
+        np.testing.assert_allclose(f.data, exact, rtol=1e-5, err_msg=f"t = {t}")
+    assert solver.info["hook_restarts"] == 1

@@ -102,23 +102,6 @@ def dense_jacobian(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
     return J, F
 
 
-def block_to_banded(J: np.ndarray) -> np.ndarray:
-    """Banded storage (l = u = 3) of the interleaved ordering x = [u0, w0, u1, w1, …]."""
-    K = J.shape[2]
-    n = 2 * K
-    ab = np.zeros((7, n))
-    for vi in range(2):
-        for vj in range(2):
-            for k in range(3):
-                i = np.arange(K)
-                j = i + k - 1
-                m = (j >= 0) & (j < K)
-                rows = 2 * i[m] + vi
-                cols = 2 * j[m] + vj
-                ab[3 + rows - cols, cols] = J[vi, vj, i[m], k]
-    return ab
-
-
 def block_to_sparse(J: np.ndarray):
     """scipy.sparse CSC matrix of the block order x = [u0 … u_{K−1}, w0 … w_{K−1}, …] from the
     blocks J[vi, vj, i, k] = ∂F_vi[i]/∂x_vj[i+k−1] of any number of variables per cell."""

@@ -47,7 +47,7 @@ from ..physics.params import Material
 from ..solve.steady import NoSolution
 
 __all__ = ["VolumeState", "TransientVolumePoint", "H_target", "from_rest", "solve", "curve",
-           "complete_curve", "transient_from_rest", "transient_volume"]
+           "transient_from_rest", "transient_volume"]
 
 # Bracket of the load (Pa) searched for the root, as multiples of ρ_p g d (the load of one
 # layer of particles; 52.6 Pa for the glass beads, 10.7 Pa for polystyrene): below 0.01 ρ_p g d
@@ -270,38 +270,6 @@ def curve(mat: Material, nu_mean: float, u_L, *, points: int = 24, N_guess: floa
         if math.isfinite(v.dlnH_dlnN) and v.dlnH_dlnN < 0:
             slope = v.dlnH_dlnN
     return [res[i] for i in range(u.size)]
-
-
-def complete_curve(mat: Material, nu_mean: float, u_L, *, points: int = 24) -> dict:
-    """Complete shearing at constant ν̄ (figures 3 and 4): N and S (Pa) at the speeds u_L (m/s),
-    NaN below the terminus (reversed shear at the lower plate), and the terminus itself.
-
-    Returns {"u_L", "N", "S" (arrays in the order of u_L), "uL_min", "N_min", "S_min"} (SI);
-    solved from the highest speed down by continuation, the terminus by
-    :func:`transient.steady.terminus` started just above it.
-    """
-    u = np.asarray(u_L, float)
-    N = np.full(u.size, np.nan)
-    S = np.full(u.size, np.nan)
-    r = None
-    lowest = None
-    for i in np.argsort(-u):
-        try:
-            rn = steady.solve_complete(mat, float(u[i]), nu_mean=nu_mean, points=points, guess=r)
-        except NoSolution:
-            break
-        if rn.wall["dudy_bottom"] >= 0:
-            break
-        r, lowest = rn, float(u[i])
-        N[i], S[i] = rn.N, rn.S
-    term = {"uL_min": math.nan, "N_min": math.nan, "S_min": math.nan}
-    if lowest is not None:
-        try:
-            t = steady.terminus(mat, nu_mean, points=points, uL_start=lowest)
-            term = {"uL_min": t["uL_min"], "N_min": t["N"], "S_min": t["S"]}
-        except NoSolution:
-            pass
-    return {"u_L": u, "N": N, "S": S, **term}
 
 
 # ----------------------------------------------------------------------------------

@@ -205,8 +205,8 @@ def block_jacobian_central(u, w, dm, N, Ndot, Ub, Ut, P, D, uscale):
 @jit
 def _banded_newton_matrix(J, inv_dt):
     """inv_dt·I − J (inv_dt in 1/s) in LAPACK banded storage (l = u = 3) of the interleaved
-    unknowns [u0, w0, u1, w1, …]; the same matrix as −block_to_banded(J) + inv_dt on the
-    diagonal, without its Python-level index arithmetic (≈ 0.1 ms per call at 41 cells)."""
+    unknowns [u0, w0, u1, w1, …] (J the blocks of :func:`block_jacobian`: J[vi, vj, i, k] =
+    ∂F_vi[i]/∂x_vj[i+k−1], so row 2i+vi, column 2j+vj sits at band row 3 + rows − cols)."""
     K = J.shape[2]
     ab = np.zeros((7, 2 * K))
     for vi in range(2):
@@ -553,3 +553,35 @@ def terminus(mat: Material, nu_mean: float, *, points: int = 41, physics: Physic
     r = cache.get(uL) or solve_layer(mat, uL, M=mat.M_T, H=H, points=points, physics=physics, guess=last[0])
     return {"uL_min": uL, "nu_mean": nu_mean, "N": r.N, "S": r.S, "H": r.H, "M_T": mat.M_T,
             "converged": r.converged, "result": r}
+
+
+def complete_curve(mat: Material, nu_mean: float, u_L, *, points: int = 24) -> dict:
+    """Complete shearing at constant ν̄ (figures 3 and 4): N and S (Pa) at the speeds u_L (m/s),
+    NaN below the terminus (reversed shear at the lower plate), and the terminus itself.
+
+    Returns {"u_L", "N", "S" (arrays in the order of u_L), "uL_min", "N_min", "S_min"} (SI);
+    solved from the highest speed down by continuation, the terminus by
+    :func:`transient.terminus` started just above it.
+    """
+    u = np.asarray(u_L, float)
+    N = np.full(u.size, np.nan)
+    S = np.full(u.size, np.nan)
+    r = None
+    lowest = None
+    for i in np.argsort(-u):
+        try:
+            rn = solve_complete(mat, float(u[i]), nu_mean=nu_mean, points=points, guess=r)
+        except NoSolution:
+            break
+        if rn.wall["dudy_bottom"] >= 0:
+            break
+        r, lowest = rn, float(u[i])
+        N[i], S[i] = rn.N, rn.S
+    term = {"uL_min": math.nan, "N_min": math.nan, "S_min": math.nan}
+    if lowest is not None:
+        try:
+            t = terminus(mat, nu_mean, points=points, uL_start=lowest)
+            term = {"uL_min": t["uL_min"], "N_min": t["N"], "S_min": t["S"]}
+        except NoSolution:
+            pass
+    return {"u_L": u, "N": N, "S": S, **term}
