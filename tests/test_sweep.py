@@ -128,15 +128,38 @@ def test_zip_labels_tables_and_an_existing_scheduler(tmp_path, client):
 
 
 def test_steady_kind_matches_the_steady_solver(tmp_path, client):
-    from transient.solve import steady
+    """A steady sweep's finals are what ``steady --json`` reports (the selected state of the
+    branch search, bit for bit) and the steady solver's own result (to its tolerance); with
+    one state it says so."""
+    from transient.solve import branches, steady
 
     sw = load_sweep(write(tmp_path, f'scene = "{SCENES / "default.toml"}"\nkind = "steady"\nset = ["run.points=16"]\n'
                                     '[sweep]\n"cell.N" = [500.0, 1000.0]\n'))
     ds = run_sweep(sw, tmp_path / "st.nc", client=client, progress=False).dataset
     m = load_scene().material
     for i, N in enumerate((500.0, 1000.0)):
-        r = steady.solve_complete(m, 1.2, N=N, points=16)
-        assert ds.S.values[i] == r.as_json()["S"] and ds.status.values[i] == "steady"
+        rep = branches.steady_report(m, 1.2, N=N, points=16)
+        assert ds.S.values[i] == rep["S"] and ds.status.values[i] == "steady"
+        assert abs(ds.S.values[i] / steady.solve_complete(m, 1.2, N=N, points=16).S - 1) < 1e-8
+        assert int(ds.branches.values[i]) == 1 and int(ds.stable_branches.values[i]) == 1
+        assert ds.S_branch_low.values[i] == ds.S_branch_high.values[i] == ds.S.values[i]
+        assert str(ds.selected_by.values[i]) == "unique stable state"
+
+
+def test_steady_kind_reports_the_branches(tmp_path, client):
+    """Through the bistable case of docs/branches.md (polystyrene, e_w = 0.9, 3000 Pa, 16 cells):
+    at 3 m/s three states (two stable), the finals those of the state a start-up from rest
+    reaches; at 1.5 m/s two states, one of them stable (the unique stable state is selected)."""
+    text = (f'scene = "{SCENES / "polystyrene_load.toml"}"\nkind = "steady"\n'
+            'set = ["run.points=16", "material.e_w=0.9", "cell.N=3000.0"]\n'
+            '[sweep]\n"history.u_L" = [[[0, 0], [0.2, 1.5]], [[0, 0], [0.2, 3.0]]]\n')
+    ds = run_sweep(load_sweep(write(tmp_path, text)), tmp_path / "b.nc", client=client, progress=False).dataset
+    n = [int(v) for v in ds.branches.values]
+    stable = [int(v) for v in ds.stable_branches.values]
+    assert n[1] == 3 and stable[1] == 2
+    assert str(ds.selected_by.values[1]) == "start-up from rest"
+    assert ds.S_branch_low.values[1] < ds.S.values[1] * (1 + 1e-12) and ds.S_branch_high.values[1] > ds.S_branch_low.values[1]
+    assert n[0] == 2 and stable[0] == 1 and str(ds.selected_by.values[0]) == "unique stable state"
 
 
 @pytest.mark.slow

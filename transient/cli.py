@@ -104,22 +104,10 @@ def _cmd_steady(args) -> int:
 
 
 def _steady_branches(mat, args) -> dict:
-    """Complete shearing: every state found (docs/branches.md). The top-level keys are the
-    selected state's (transient.solve.branches.select); ``branches`` lists the admissible ones."""
-    from .solve import branches, steady
+    """Complete shearing: every state found (docs/branches.md; transient.solve.branches.steady_report)."""
+    from .solve import branches
 
-    found = branches.search(mat, args.uL, N=args.N, H=args.H, nu_mean=args.nu_mean, points=args.points)
-    adm = found.admissible
-    if not adm:
-        raise steady.NoSolution(
-            f"complete shearing does not exist at u_L = {args.uL} m/s: the shear rate at the lower plate would "
-            f"reverse (below the terminus) or a slip would change sign; try --partial or a larger --uL")
-    out = found.result(found.selected).as_json()
-    out["branches"] = [s.as_json() for s in adm]
-    out["multiple"] = len(adm) > 1
-    out["selected_branch"] = next(i for i, s in enumerate(adm) if s is found.selected)
-    out["selected_by"] = found.selection.rule
-    return out
+    return branches.steady_report(mat, args.uL, N=args.N, H=args.H, nu_mean=args.nu_mean, points=args.points)
 
 
 def _cmd_continue(args) -> int:

@@ -397,8 +397,22 @@ def _failed(msg: str) -> dict:
     return rec
 
 
+#: what a steady member records about the steady states beside the selected one's finals
+BRANCH_ATTRS = {
+    "branches": ("1", "number of admissible steady states found (complete shearing; 1 for partial shearing)"),
+    "stable_branches": ("1", "number of linearly stable steady states among them"),
+    "S_branch_low": ("Pa", "least S over the admissible steady states"),
+    "S_branch_high": ("Pa", "greatest S over the admissible steady states"),
+}
+
+
 def _steady_member(scene) -> dict:
-    from ..solve import partial, steady
+    """A member of a ``kind = "steady"`` sweep: the steady solver at the final u_L and N of
+    the scene's history. Complete shearing goes through the branch search of ``steady
+    --json`` (:func:`transient.solve.branches.steady_report`): the finals are the selected
+    state's (the one a start-up from rest reaches, ``selected_by``), and the member records
+    how many states there are; a locked sample through the quasi-static history from rest."""
+    from ..solve import branches, partial
 
     m = scene.material
     uL, N = float(scene.u_L.v[-1]), float(scene.N.v[-1])
@@ -406,14 +420,17 @@ def _steady_member(scene) -> dict:
     ph = scene.physics.replace(eps_shear=0.0, eps_slip=0.0)  # the physical branch, as the steady solver takes it
     w0 = time.perf_counter()
     if scene.preparation != "none":  # from rest, u_L raised quasi-statically (§3.3)
-        r = partial.from_rest(m, N, uL, points=K)
+        js = partial.from_rest(m, N, uL, points=K).as_json()
+        js.update(branches=[js], selected_by="quasi-static history from rest")
     elif scene.mode == "volume":
-        r = steady.solve_complete(m, uL, H=scene.H_target, points=K, physics=ph)
+        js = branches.steady_report(m, uL, H=scene.H_target, points=K, physics=ph)
     else:
-        r = steady.solve_complete(m, uL, N=N, points=K, physics=ph)
-    js = r.as_json()
+        js = branches.steady_report(m, uL, N=N, points=K, physics=ph)
     rec = {k: float(js.get(k, math.nan)) for k in FINAL}
     rec["u_L"] = uL
+    Sb = [float(b["S"]) for b in js["branches"]]
+    rec.update(branches=len(Sb), stable_branches=sum(1 for b in js["branches"] if b.get("stable", True)),
+               S_branch_low=min(Sb), S_branch_high=max(Sb), selected_by=js["selected_by"])
     rec.update(status="steady" if js.get("converged", True) else "failed: the steady solver did not converge",
                t_final=math.nan, t_settled=math.nan, steps=-1, wall_time=time.perf_counter() - w0,
                stepping_time=math.nan, stop_reason="none")
@@ -572,6 +589,14 @@ def summary_dataset(sw: Sweep, records: list, *, state: str = "", members_dir: s
     for k in sw.final:
         data[k] = (dims, grid([r.get(k, np.nan) if r else np.nan for r in records], float),
                    {"units": VARIABLES[k].units, "long_name": f"final {VARIABLES[k].long_name}"})
+    if sw.kind == "steady":
+        for k, (u, ln) in BRANCH_ATTRS.items():
+            kind = np.int32 if u == "1" else float
+            fill = -1 if u == "1" else np.nan
+            data[k] = (dims, grid([r.get(k, fill) if r else fill for r in records], kind),
+                       {"units": u, "long_name": ln})
+        data["selected_by"] = (dims, grid([r.get("selected_by", "") if r else "" for r in records], object),
+                               {"long_name": "which steady state the finals are, and why (docs/branches.md)"})
     data["steps"] = (dims, grid([r["steps"] if r else -1 for r in records], np.int32),
                      {"units": "1", "long_name": "accepted time steps (-1: none recorded)"})
     data["scene"] = (dims, grid([m.text for m in sw.members], object), {"long_name": "scene of the member (TOML)"})

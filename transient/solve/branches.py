@@ -405,3 +405,23 @@ def search(mat: Material, u_L: float, *, N: float | None = None, H: float | None
     states = find_states(fam, u_L, with_stability=with_stability, first=first)
     sel = select(fam, u_L, states, own_z, ramp=ramp) if select_state else Selection(None, "not selected")
     return Search(fam, float(u_L), own if own.converged else None, states, sel)
+
+
+def steady_report(mat: Material, u_L: float, *, N: float | None = None, H: float | None = None,
+                  nu_mean: float | None = None, points: int = 41, physics: Physics = STEADY_PHYSICS) -> dict:
+    """What ``steady --json`` reports for complete shearing at u_L (m/s) under N (Pa) or at
+    H (m) / ν̄ (SI): the top-level keys of the selected state (:func:`select`), ``branches``
+    (every admissible state, :meth:`State.as_json`), ``multiple``, ``selected_branch`` (its
+    index there) and ``selected_by``. Raises NoSolution where complete shearing has no state."""
+    found = search(mat, u_L, N=N, H=H, nu_mean=nu_mean, points=points, physics=physics)
+    adm = found.admissible
+    if not adm:
+        raise steady.NoSolution(
+            f"complete shearing does not exist at u_L = {u_L} m/s: the shear rate at the lower plate would "
+            f"reverse (below the terminus) or a slip would change sign; try --partial or a larger --uL")
+    out = found.result(found.selected).as_json()
+    out["branches"] = [s.as_json() for s in adm]
+    out["multiple"] = len(adm) > 1
+    out["selected_branch"] = next(i for i, s in enumerate(adm) if s is found.selected)
+    out["selected_by"] = found.selection.rule
+    return out
