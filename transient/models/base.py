@@ -16,6 +16,7 @@ What a model provides:
   called by every solver after an accepted step; a model without it has none): it sets
   ``post_step_data["restart"]`` when the right-hand side changed discontinuously, so that
   a multistep method starts afresh;
+* ``begin_interval(t0, t1)``: the stepper starts a stretch without kinks of the driving;
 * ``event_functions(K)`` → ``ev(t, y)`` (an array) or None, and ``handle_event(t, y, k)``:
   switches of the model's law at state events. After each accepted step an implicit
   stepper looks for upward zero crossings of ``ev`` inside the step (on its dense output),
@@ -134,6 +135,12 @@ class ShearModel(PDEBase):
 
             return sparsity_pattern(K)
         return None
+
+    def begin_interval(self, t0: float, t1: float) -> None:
+        """The stepper integrates from t0 to at most t1 (s, the next kink of the driving, or
+        inf) without a restart. A model whose rates use the slope of the driving sees at t1
+        the segment that ends there (left-continuous), as the step that lands on the kink
+        does; the default ignores it."""
 
     def event_functions(self, K: int):
         """``ev(t, y)`` → array of event values of the law in force (an event is an upward

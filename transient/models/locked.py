@@ -92,6 +92,11 @@ TAU_G = 1e-4
 #: the integrator's noise would otherwise switch it on and off at every step with nothing
 #: moving (docs/numerics.md §11: the settled M_s moves by < 1e-6 between 1e-6 and 1e-8)
 EVENT_MARGIN = 1e-6
+#: a held interface that finds its constraint violated by more than this fraction of the
+#: strength (a jump of N or u_L: S_b beyond S_y, or below S_c, at once) enters the moving set
+#: with G0 = 0, so that the constraint is restored within τ_G, whichever way the natural
+#: speed points; within it the constraint is kept where it was entered (G0 = G)
+VIOLATION = 10.0 * EVENT_MARGIN
 
 
 @jit
@@ -176,8 +181,8 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
               K, N, Ub, P, bnu, bkind, dmb, lawp, res)
     b = sgn * (gp - gm) / (2.0 * h)  # ∂G/∂Ṁ_s per unit (signed) Ṁ_s
     if not b < 0.0:
-        return math.nan, math.nan
-    return -(a + G / tau_G) / b, -a / b
+        return math.nan, math.nan, G, b
+    return -(a + G / tau_G) / b, -a / b, G, b
 
 
 @jit
@@ -216,17 +221,21 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
         if Ms > Mseed * (1.0 + 1e-9) and Sc > 0.0:
             evs[1] = (Sc - Sb) / Sc
     else:
-        rate, natural = _limit_rate(law, u, w, out[:K], out[K:2 * K], Ms, N, Ndot, Ub, Ubdot, Tin, ti, G0, P,
-                                    bnu, bkind, dmb, lawp)
+        rate, natural, dG, _b = _limit_rate(law, u, w, out[:K], out[K:2 * K], Ms, N, Ndot, Ub, Ubdot, Tin, ti, G0, P,
+                                        bnu, bkind, dmb, lawp)
         if not math.isfinite(rate):
             ok = False
+        # the speed the events watch: the natural one while the constraint holds, the full
+        # one while a violated constraint (entered with G0 = 0) is being restored
+        scale = Sy if law == LAW_YIELD else Sc
+        v = natural if abs(dG) <= VIOLATION * scale else rate
         if law == LAW_YIELD:
             # events: the interface would have to move back up; the whole sample shears
-            evs[0] = -natural / MT
+            evs[0] = -v / MT
             evs[1] = Ms / MT - (1.0 - 1e-9)
         else:
             # events: the interface would have to move down; only the seed is left
-            evs[0] = natural / MT
+            evs[0] = v / MT
             evs[1] = (Mseed - Ms) / MT
     out[2 * K] = rate
     set_mass_rate(D, rate)
@@ -306,6 +315,12 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
             if math.isfinite(dM):
                 for i in range(n):
                     J[i, j] += r[i] * dM
+    # a state where the interface speed does not exist (NaN rates: the stepper rejects the
+    # step) still needs a finite matrix for the Newton iteration that will shrink the step
+    for i in range(n):
+        for j in range(n):
+            if not math.isfinite(J[i, j]):
+                J[i, j] = 0.0
     return J
 
 
@@ -397,6 +412,7 @@ class LockedLayerPDE(ShearModel):
         self.law_journal: list[tuple[float, int, float]] = []
         #: G where the moving set in force was entered (Pa; see ``_limit_rate``)
         self.G0 = 0.0
+        self._t_end = math.inf  # see begin_interval
         self._held_offset = np.zeros(2)  # see event_functions
         self.T_in = float(T_in)
         self.P = param_vector(mat, physics, bottom="interface")
@@ -420,9 +436,17 @@ class LockedLayerPDE(ShearModel):
     def extra_atol(self) -> np.ndarray:
         return np.array([1e-8 * self.mat.M_T])
 
+    def begin_interval(self, t0: float, t1: float) -> None:
+        """The stepper's stretch without kinks ends at t1 (s): there the driving is taken
+        left-continuous, so that the step that lands on a kink sees the segment it integrated
+        (the limit's interface speed and its events depend on dN/dt and du_L/dt)."""
+        self._t_end = float(t1)
+
     def _args(self, t, bins=None, law=None, G0=None):
         nu, kind = (self.locked.nu, self.locked.kind) if bins is None else bins
-        return (self.N(t), self.N.slope(t), self.u_L(t), self.u_L.slope(t), self.P, self.mat.M_T, self.M_seed,
+        left = t >= self._t_end
+        return (self.N(t, left), self.N.slope(t, left), self.u_L(t, left), self.u_L.slope(t, left), self.P,
+                self.mat.M_T, self.M_seed,
                 self.law if law is None else law, self.yield_time if self.law == LAW_RATE else self.tau_G,
                 self.G0 if G0 is None else G0, self.T_in, nu, kind, self.locked.dmb, self.lawp)
 
@@ -506,8 +530,9 @@ class LockedLayerPDE(ShearModel):
         :meth:`event_functions`, located at t (s) in the state y; k = None at the start of an
         integration: switch if an event of the set in force already holds there. From the
         held set the interface starts to yield (k = 0) or to redeposit (k = 1), unless it
-        would then move the wrong way (the stress only touched the line); from either
-        moving set it is held again. The state is continuous across a switch (only dM_s/dt
+        would then move the wrong way (the stress only touched the line); a constraint found
+        violated by more than ``VIOLATION`` (after a jump of the driving) is restored within
+        τ_G whatever the natural speed; from either moving set it is held again. The state is continuous across a switch (only dM_s/dt
         jumps), so y is returned unchanged."""
         if self.law == LAW_RATE:
             return y
@@ -516,17 +541,18 @@ class LockedLayerPDE(ShearModel):
         if k is None:
             e = self.event_functions(K)(t, y)
             k = 0 if e[0] >= 0.0 else (1 if e[1] >= 0.0 else None)
-            if k is None and self.law in (LAW_YIELD, LAW_REDEPOSIT):
-                self.G0 = self.constraint(t, y)  # a restart keeps the constraint where it is
         if k is not None:
             if self.law == LAW_HELD:
+                violation = float(self._raw_events(K, LAW_HELD)(t, y)[k])
                 self.law = LAW_YIELD if k == 0 else LAW_REDEPOSIT
-                if self._raw_events(K)(t, y)[0] >= 0.0:
-                    self.law = LAW_HELD
+                if violation > VIOLATION:
+                    self.G0 = 0.0  # restore the violated constraint within τ_G
+                else:
+                    self.G0 = self.constraint(t, y)
+                    if self._raw_events(K)(t, y)[0] >= 0.0:
+                        self.law = LAW_HELD  # it would move the wrong way: the stress only touched the line
             else:
                 self.law = LAW_HELD
-            if self.law in (LAW_YIELD, LAW_REDEPOSIT):
-                self.G0 = self.constraint(t, y)
             if self.law == LAW_HELD:
                 # held from here: its events count from where the stress is now (the
                 # constraint it left holds to ~1e-9 of its scale), plus EVENT_MARGIN
@@ -572,6 +598,14 @@ class LockedLayerPDE(ShearModel):
 
         def hook(state_data, t, post_step_data):
             L = self.locked
+            if self.law == LAW_HELD and np.any(self._held_offset > EVENT_MARGIN):
+                # the held interface yields again once the stress passes the line by the
+                # margin: an offset left by a stop above it (a violated constraint that
+                # the stress relieved itself) follows the stress down, never up
+                K = state_data.shape[1]
+                raw = self._raw_events(K, LAW_HELD)(t, np.concatenate([state_data.ravel(), [self.M_s]]))
+                self._held_offset = np.maximum(np.minimum(self._held_offset, np.maximum(raw, 0.0) + EVENT_MARGIN),
+                                               EVENT_MARGIN)
             if not (L.has_loose or self._redepositing()):
                 L.M_mark = self.M_s
                 return state_data, post_step_data

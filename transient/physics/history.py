@@ -9,14 +9,15 @@ import numpy as np
 from .params import ParameterError
 
 
-def _interval(t: float, tt: np.ndarray) -> int:
-    return int(np.searchsorted(tt, t, side="right"))
+def _interval(t: float, tt: np.ndarray, left: bool = False) -> int:
+    return int(np.searchsorted(tt, t, side="left" if left else "right"))
 
 
-def value_py(t: float, tt: np.ndarray, vv: np.ndarray) -> float:
+def value_py(t: float, tt: np.ndarray, vv: np.ndarray, left: bool = False) -> float:
     """Right-continuous piecewise-linear interpolation (a jump [t0, a], [t0, b] gives b at t0);
-    the same arithmetic as the compiled ``history_jit.value_at``, so both give the same bits."""
-    i = _interval(t, tt)
+    the same arithmetic as the compiled ``history_jit.value_at``, so both give the same bits.
+    ``left``: the left-continuous value instead (a at t0: the end of the interval before)."""
+    i = _interval(t, tt, left)
     if i == 0:
         return float(vv[0])
     if i >= tt.size:
@@ -27,9 +28,10 @@ def value_py(t: float, tt: np.ndarray, vv: np.ndarray) -> float:
     return float(vv[i - 1] + (vv[i] - vv[i - 1]) * (t - tt[i - 1]) / dt)
 
 
-def slope_py(t: float, tt: np.ndarray, vv: np.ndarray) -> float:
-    """Right-continuous slope of the piecewise-linear function, unit per second."""
-    i = _interval(t, tt)
+def slope_py(t: float, tt: np.ndarray, vv: np.ndarray, left: bool = False) -> float:
+    """Right-continuous slope of the piecewise-linear function, unit per second (``left``:
+    left-continuous, the slope of the segment that ends at a kink t)."""
+    i = _interval(t, tt, left)
     if i == 0 or i >= tt.size:
         return 0.0
     dt = tt[i] - tt[i - 1]
@@ -75,12 +77,15 @@ class History:
                 )
         return cls(arr[:, 0].copy(), arr[:, 1].copy(), name, unit)
 
-    def __call__(self, t: float) -> float:
-        return value_py(float(t), self.t, self.v)
+    def __call__(self, t: float, left: bool = False) -> float:
+        """The value at t (s); right-continuous, or left-continuous with ``left`` (at a kink
+        or jump: the end of the segment before it, as an integrator bounded there sees it)."""
+        return value_py(float(t), self.t, self.v, left)
 
-    def slope(self, t: float) -> float:
-        """dv/dt on the segment containing t (right-continuous), unit per second."""
-        return slope_py(float(t), self.t, self.v)
+    def slope(self, t: float, left: bool = False) -> float:
+        """dv/dt on the segment containing t (right-continuous; ``left``: the segment that
+        ends at t), unit per second."""
+        return slope_py(float(t), self.t, self.v, left)
 
     def kinks(self) -> np.ndarray:
         """Times at which the slope changes (where an integrator must restart to keep its order)."""

@@ -62,6 +62,8 @@ class Problem:
     #: (an event is an upward zero crossing) or None; ``handle_event(t, y, k)`` → y
     events: Callable | None = None
     handle_event: Callable = lambda t, y, k: y
+    #: ``begin_interval(t0, t1)``: the stepper starts a stretch without kinks from t0 to t1 (s)
+    begin_interval: Callable = lambda t0, t1: None
 
     @property
     def nstate(self) -> int:
@@ -91,7 +93,7 @@ def model_problem(pde, state, atol_fields) -> Problem:
                    sparsity=sparsity, kinks=np.asarray(pde.breakpoints(), float), get_extra=pde.get_extra,
                    set_extra=pde.set_extra, describe=pde.describe, names=tuple(pde.extra_names),
                    cell_blocks=int(getattr(pde, "cell_blocks", 0)), events=pde.event_functions(K),
-                   handle_event=pde.handle_event)
+                   handle_event=pde.handle_event, begin_interval=pde.begin_interval)
 
 
 def check_generic(pde, state) -> None:

@@ -395,6 +395,7 @@ class BDFSolver(SolverBase):
             f = first[0]
             if f and math.isfinite(t_bound):
                 f = min(f, t_bound - t)
+            problem.begin_interval(t, t_bound)
             self._ode = self._integrator(problem, fun, jac_p, t, y, t_bound, f)
             self.info["restarts"] += 1
             if events is not None:
@@ -411,6 +412,7 @@ class BDFSolver(SolverBase):
                 y0 = np.concatenate([state.data.ravel(), np.atleast_1d(problem.get_extra())])
                 ev["pending"] = ev["restart"] = None
                 if events is not None:
+                    problem.begin_interval(t_start, math.inf)
                     y0 = problem.handle_event(t_start, y0, None)  # an event already past at the start
                 start(t_start, y0)
             ode = self._ode
@@ -439,8 +441,13 @@ class BDFSolver(SolverBase):
                         self.info["hook_restarts"] += 1
                     t_before = ode.t
                     if ode.reached_bound:
-                        # a kink of the driving: restart so the order is not lost across it
-                        ode = restart_here(ode)
+                        # a kink of the driving: restart so the order is not lost across it,
+                        # with the model's law made consistent with the driving after the kink
+                        y_k = None
+                        if events is not None:
+                            problem.begin_interval(ode.t, math.inf)  # the driving after the kink
+                            y_k = problem.handle_event(ode.t, ode.y.copy(), None)
+                        ode = restart_here(ode, y_k)
                     msg = ode.step(t_end)
                     if ode.failed or not np.all(np.isfinite(ode.y)):
                         self._diagnose(problem, ode, msg)
