@@ -19,6 +19,9 @@
                  T_floor (m²/s²), eps_shear (1/s), eps_slip (m/s);
                  yield_time (s, 0.01), seed (fraction of M_T, 2e-3): interface law of partial shearing
                  source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
+                 interface_energy = "wall" | "conducting" ("wall"): the PT energy reaching a
+                 locked layer's surface is lost to a wall, or conducted into the locked layer
+                 (docs/model.md §13)
                  vertical_inertia = true|false (false): the vertical momentum balance in time
                  (compaction and dilation waves; load mode, complete shearing; atol_u then
                  also applies to v, and atol_lnT, as a relative tolerance, to p_c + N_f)

@@ -67,7 +67,7 @@ from ..discrete.walls import NWALL
 from ..physics.closures import f2
 from ..physics.compiled import jit
 from ..physics.history import History
-from ..physics.params import Material
+from ..physics.params import Material, ParameterError
 from ..physics.switches import Physics
 from ..physics.yield_law import KIND_CRITICAL, L_SINPHI, law_vector, mu_yield_L, nu_for_strength_L
 from .base import Evaluation, ShearModel, layer_record, stack
@@ -383,6 +383,13 @@ class LockedLayerPDE(ShearModel):
             T_in: granular temperature of material entering the layer on yield, m²/s²
         """
         super().__init__(mat, physics, u_L, N, "load")
+        if physics.interface_energy != "wall":
+            # docs/model.md §13: the locked layer's own temperature is derived and its
+            # conduction operator tested (transient.discrete.locked_conduction), but it is not
+            # yet coupled into this model's unknowns and interface law
+            raise ParameterError(f"parameter 'physics.interface_energy' = {physics.interface_energy!r} is not "
+                                 "available in the transient locked-layer model yet (allowed: 'wall'); "
+                                 "see docs/model.md §13 and protocols/locked_heating.py")
         self.locked = locked
         self.M = mat.M_T  # the whole sample; the layer is M_s
         self.M_seed = physics.seed * mat.M_T

@@ -15,6 +15,7 @@ from .params import ParameterError
 
 
 SOURCE_RULES = ("fourth-order", "second-order")
+INTERFACE_ENERGY = ("wall", "conducting")
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,14 @@ class Physics:
         interface rate; it converges to the limit at first order in t_i.
     seed:
         mass of the seed layer that always shears at the upper plate, as a fraction of M_T.
+    interface_energy:
+        what the surface of a locked layer does with the PT energy that reaches it
+        (docs/model.md §13). "wall" (the default, the paper's model): it is a Johnson–Jackson
+        wall with e_i, φ'_i; the locked layer carries no granular temperature. "conducting":
+        the locked layer carries a temperature of its own, conducted and dissipated with the
+        κ and f5 of its locked packing, continuous in T and in the PT flux at the interface,
+        with the lower plate's energy condition (zero slip) below it, and yields under the
+        normal stress its frictional part carries, σ_yy − p_c(ν, T).
     vertical_inertia:
         off (default): the vertical momentum is quasi-static, ν follows from the
         normal-stress balance p_c + N_f = N + g m (docs/model.md §5.2). On: the vertical
@@ -66,6 +75,7 @@ class Physics:
     seed: float = 2e-3
     source_rule: str = "fourth-order"
     vertical_inertia: bool = False
+    interface_energy: str = "wall"
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -81,6 +91,9 @@ class Physics:
         if self.source_rule not in SOURCE_RULES:
             raise ParameterError(f"parameter 'source_rule' = {self.source_rule!r} is outside the allowed "
                                  f"values {', '.join(SOURCE_RULES)}")
+        if self.interface_energy not in INTERFACE_ENERGY:
+            raise ParameterError(f"parameter 'physics.interface_energy' = {self.interface_energy!r} is outside the "
+                                 f"allowed values {', '.join(INTERFACE_ENERGY)}")
         if not (self.T_floor >= 0 and math.isfinite(self.T_floor)):
             raise ParameterError(f"parameter 'T_floor' = {self.T_floor!r} m2 s-2 is outside the allowed range >= 0")
         if not (self.eps_shear >= 0):
