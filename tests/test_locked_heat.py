@@ -6,7 +6,6 @@ operator of the locked layer must reach it at second order in its grid. The defa
 interface ("wall") must leave today's runs bit for bit unchanged.
 """
 
-import math
 
 import numpy as np
 import pytest
@@ -110,3 +109,30 @@ def test_wall_interface_is_todays_run_bit_for_bit():
         x, y = a.dataset[k].values, b.dataset[k].values
         assert x.size > 3 and np.array_equal(x, y), k
     assert float(a.dataset.M_s.values[-1]) > 0.0  # a layer has grown: the run exercises yield
+
+
+def test_steady_conducting_interface_is_continuous_in_T_and_flux_with_the_locked_grid():
+    """The steady shear layer over a conducting interface (glass, 160 Pa, 1.2 m/s, M_s = 0.235
+    M_T, 16 cells) draws H_l T_i^{3/2} through its lower wall; the locked grid held at that
+    T_i draws the same flux (measured 3e-4 at 32 cells: the grid's error) and the budget of the
+    locked layer closes: flux in = dissipation in it + the plate's D_w. The interface is
+    colder than the wall's (conduction: 0.0078 against 0.041 m²/s² at 41 cells) and its
+    collisional pressure in the locked packing exceeds the load (Π = 3.9): no strength left."""
+    from transient.experiments.locked_heating import interface_state, penetration
+    from transient.discrete.locked_conduction import L_E
+
+    M = 0.235 * GLASS.M_T
+    wall = interface_state(GLASS, 160.0, 1.2, M, conducting=False, points=16)
+    cond = interface_state(GLASS, 160.0, 1.2, M, conducting=True, points=16, guess=wall["result"])
+    assert cond["T_i"] < 0.3 * wall["T_i"]
+    # H_l T_i √(T_i + T_floor): T_floor = 1e-10 m²/s² shifts it by T_floor/(2 T_i) = 6e-9
+    assert cond["flux"] == pytest.approx(cond["H_l"] * cond["T_i"] ** 1.5, rel=2e-8)
+    pen = penetration(GLASS, GLASS.M_T - M, cond["T_i"], cells=32)
+    assert pen["flux"] == pytest.approx(cond["flux"], rel=1e-3)
+    assert cond["p_c"] > cond["sigma_b"] and cond["S_y"] == 0.0
+    # the locked layer's own budget at 32 cells
+    P = param_vector(GLASS, Physics(T_floor=0.0), bottom="plate")
+    w, Tw, Dl = steady_locked_profile(GLASS.M_T - M, 32, NU1, cond["T_i"], P)
+    from transient.physics.locked_heat import plate_coefficient
+    D_plate = plate_coefficient(GLASS, NU1) * Tw ** 1.5
+    assert -Dl[L_Q, 0] == pytest.approx(np.sum(Dl[L_E, :32]) + D_plate, rel=1e-9)

@@ -17,7 +17,10 @@ EPS_G, EPS_U, TFLOOR = 17, 18, 19
 SW_FRICTION, SW_SLIP, SW_WALLENERGY, SW_GRADNU, SW_COMPRESSION = 20, 21, 22, 23, 24
 MODE_VOLUME, H_TARGET, N_LAST = 25, 26, 27
 SOURCES_2ND = 28
-NPARAM = 29
+# conductance H_l (kg/m³) of a conducting locked layer below the lower wall: its energy
+# condition is then a downward flux H_l T_w √(T_w + T_floor) (docs/model.md §13); 0: the wall
+COND_B = 29
+NPARAM = 30
 
 # rows of the diagnostics array D (shape (NDIAG, max(K+1, NSCAL)))
 R_NU, R_T, R_TAU, R_Q, R_HEAT, R_DISS, R_COMP, R_PC, R_NF, R_Y, R_GAMMA, R_SCAL, R_TAUF = range(13)

@@ -29,7 +29,7 @@ import numpy as np
 from ..physics.closures import f2_s, f3_s, f4_s, g0_s
 from ..physics.compiled import jit
 from .coulomb import sgn, sgn_wall
-from .layout import (ALPHA, DIAM, EPS_G, EPS_U, ETA, EW_B, EW_T, NU0, PHIP_B, PHIP_T, RHO, SINPHI,
+from .layout import (ALPHA, COND_B, DIAM, EPS_G, EPS_U, ETA, EW_B, EW_T, NU0, PHIP_B, PHIP_T, RHO, SINPHI,
                      SW_GRADNU, SW_SLIP, SW_WALLENERGY, TAND_B, TAND_T, TFLOOR)
 from .normal_stress import frictional_stress, solve_nu_warm
 
@@ -88,7 +88,12 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out, lin):
     q = -rho * d * sT * f3_s(nuw, eta, nu0) * GT
     if P[SW_GRADNU] > 0.5:
         q -= rho * d * Tw * sT * f4_s(nuw, eta, nu0) * Gn
-    if P[SW_WALLENERGY] > 0.5:
+    if P[SW_WALLENERGY] > 0.5 and not top and P[COND_B] > 0.0:
+        # a conducting locked layer below (docs/model.md §13): T and the PT flux continuous,
+        # the flux the layer draws, H_l T_w^{3/2}, in the place of the wall's net sink D − W
+        Dw = P[COND_B] * Tw * sT
+        Ww = 0.0
+    elif P[SW_WALLENERGY] > 0.5:
         Dw = SQ3PI / 4.0 * (1.0 - ew * ew) * (nuw / nu0) * g0w * rho * Tw * sT
         Ww = Cw * slip * slip if P[SW_SLIP] > 0.5 else 0.0
     else:

@@ -464,11 +464,15 @@ def _result(prob: _Problem, u, w, ok, its, mat: Material) -> SteadyResult:
 
 def solve_layer(mat: Material, u_L: float, *, M: float, N: float | None = None, H: float | None = None,
                 points: int = 41, physics: Physics = STEADY_PHYSICS, bottom: str = "plate",
-                guess: SteadyResult | None = None, raise_on_failure: bool = True) -> SteadyResult:
+                guess: SteadyResult | None = None, raise_on_failure: bool = True,
+                bottom_conductance: float = 0.0) -> SteadyResult:
     """Steady shear of a layer of mass M (kg/m²) under the load N (Pa) or at the height H (m).
 
     bottom = "plate" for the driven lower plate, "interface" for the surface of a locked
     layer moving with it (partial shearing). With H given the load N is computed.
+    bottom_conductance (kg/m³, with bottom="interface"): 0 for the wall-like interface;
+    H_l > 0 for a conducting locked layer below, which draws the PT flux H_l T_w^{3/2}
+    (:func:`transient.physics.locked_heat.interface_conductance`, docs/model.md §13).
     """
     if points < 3:
         raise ValueError(f"parameter 'points' = {points} is outside the allowed range >= 3")
@@ -487,6 +491,10 @@ def solve_layer(mat: Material, u_L: float, *, M: float, N: float | None = None, 
         al = analytic_limit(mat, u_L, H=H, M=M)
         Nguess = max(al["N"], 1.0)
     prob = _Problem(mat, physics, K, M, Nguess, u_L, bottom, volume, H)
+    if bottom_conductance:
+        if bottom != "interface" or not bottom_conductance > 0:
+            raise ValueError("bottom_conductance > 0 (kg/m3) belongs to bottom='interface'")
+        prob.P[op.COND_B] = float(bottom_conductance)
     if guess is not None and guess.points == K:
         u = guess.u * (u_L / guess.u_L)
         w = guess.w.copy()
