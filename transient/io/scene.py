@@ -21,7 +21,8 @@
                  source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
                  interface_energy = "wall" | "conducting" ("wall"): the PT energy reaching a
                  locked layer's surface is lost to a wall, or conducted into the locked layer
-                 (docs/model.md §13)
+                 (docs/model.md §13; steady analysis only so far: a transient run over a
+                 locked layer refuses "conducting")
                  vertical_inertia = true|false (false): the vertical momentum balance in time
                  (compaction and dilation waves; load mode, complete shearing; atol_u then
                  also applies to v, and atol_lnT, as a relative tolerance, to p_c + N_f)

@@ -148,7 +148,7 @@ def df5_s(nu, eta, nu0):
 def fzeta_s(nu, eta, alpha, nu0):
     """Longitudinal (bulk + 4/3 shear) viscosity of the normal stress, dimensionless:
     ζ = η μ_b + (4/3) μ_c = ρ_p d √T fζ, fζ = η 8 ν² g0/(3√π) + (4/3) f2, with
-    μ_b = (256/5π) μ ν² g0 = (8/(3√π)) ρ_p d √T ν² g0 (docs/model.md §2.2, §13)."""
+    μ_b = (256/5π) μ ν² g0 = (8/(3√π)) ρ_p d √T ν² g0 (docs/model.md §2.2, §14)."""
     return 8.0 * eta * nu * nu * g0_s(nu, nu0) / (3.0 * SQRT_PI) + 4.0 / 3.0 * f2_s(nu, eta, alpha, nu0)
 
 

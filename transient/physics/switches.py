@@ -47,7 +47,10 @@ class Physics:
         the locked layer carries a temperature of its own, conducted and dissipated with the
         κ and f5 of its locked packing, continuous in T and in the PT flux at the interface,
         with the lower plate's energy condition (zero slip) below it, and yields under the
-        normal stress its frictional part carries, σ_yy − p_c(ν, T).
+        normal stress its frictional part carries, σ_yy − p_c(ν, T). Implemented for steady
+        partial shearing (:mod:`transient.experiments.locked_heating`); the transient
+        locked-layer model refuses it with a ParameterError (docs/numerics.md §15). Without a
+        locked layer (complete shearing) there is no interface and the option changes nothing.
     vertical_inertia:
         off (default): the vertical momentum is quasi-static, ν follows from the
         normal-stress balance p_c + N_f = N + g m (docs/model.md §5.2). On: the vertical
