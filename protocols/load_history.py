@@ -5,7 +5,7 @@ fixed speed, then the load N stepped 160 -> 500 -> 1000 -> 500 -> 160 Pa (each s
 ramp, then held to steady state). Shows the driving u_L(t) and N(t) and the layer response
 M_s(t), Δ(t), S(t)/N(t) and H(t): the shear layer grows during the spin-up of u_L and again
 when more load lets it grow into stronger material, and the figure shows whether it
-redeposits when the load is taken off. Runs in about a minute. Writes outputs/load_history.nc and outputs/load_history.png.
+redeposits when the load is taken off. Runs in about 30 s (30 s whole process measured). Writes outputs/load_history.nc and outputs/load_history.png.
 """
 
 import argparse
