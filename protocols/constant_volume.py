@@ -26,18 +26,19 @@ until the state reached from rest by raising u_L at that load has H = H_t:
 * transient: at six (u_L, ν̄) per figure, the locked-layer model at constant load N_k from
   rest, u_L ramped over 10 s and held until steady (transient.staircase), the settled H_k
   read, and N iterated by secant on ln N from the steady solver's N until
-  |H − H_t|/H_t < 1e-4 (each iterate a fresh run from rest; 1–2 runs of 1–3 s each);
+  |H − H_t|/H_t < 1e-4 (each iterate a fresh run from rest; 1–2 runs of about 1 s each);
 * for comparison the complete-shearing curves of figures 3 and 4 (steady, constant ν̄):
   dashed with table 2's Fr, dotted with Fr/100 (docs/model.md §11.2).
 
 The paper quotes no numbers for figures 10 and 11 (only Savage & Sayed's data points, which
 are not reproduced here), so none are marked. Writes outputs/constant_volume_partial.nc
 (curves and transient points, SI), outputs/fig10_transient.png, outputs/fig11_transient.png.
-About 5 minutes (≈ 4.2 min of steady curves, ≈ 35 s of transient runs).
+About 5 minutes (≈ 4.4 min of steady curves, ≈ 20 s of transient runs).
 
 Whole script (--part all, the default): about 5–6 minutes on a 2-core machine (measured
-5.2 min: 25 s complete part, 253 s steady curves, 34 s transient points; the script prints
-the measured times). ``--quick``: 4 speeds per curve, 2 transient points per figure (~2 min).
+6.4 min on a machine loaded by other sessions: 57 s complete part, 262 s steady curves, 52 s
+transient points, 30 s of which the first use of the locked layer compiling into a cold numba
+cache; the script prints the measured times). ``--quick``: 4 speeds per curve, 2 transient points per figure (~2 min).
 
 Usage::
 
