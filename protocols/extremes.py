@@ -38,7 +38,9 @@ The table (stdout and ``outputs/extremes.csv``): case, outcome, cells, steps, re
 steps, Newton failures, Jacobians, LU factorisations, failed evaluations, restarts, run
 time, S and H with the steady solver's values, the budget residuals, and the message.
 
-Run time: ~2 min on 2 cores (``--quick``: a subset in ~30 s).
+Run time: ~2 min on 2 cores when every case settles (measured 6.1 min whole process on a
+machine loaded by other sessions, 90 s of it the capped loose locked case; ``--quick``: a
+subset in ~30 s).
 
 Usage: ``python protocols/extremes.py [--quick] [--cap S] [--cells K] [--out DIR] [--only TEXT]``
 """

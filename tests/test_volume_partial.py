@@ -85,7 +85,8 @@ def test_from_rest_survives_a_layer_born_thin():
 def test_transient_with_N_iterated_matches_the_steady_curve(curve_522):
     """Locked-layer runs from rest at constant load, u_L ramped over 10 s; the iteration is
     started 25 % above the steady N so that the secant has to find it (measured from the
-    steady N itself: 1 run, H/H_t − 1 = 7e-5, S −0.02 %, M_s +0.3 %)."""
+    steady N itself, as protocols/constant_volume.py does: 1 run, H/H_t − 1 = 8.3e-5, S −0.02 %,
+    M_s +0.36 %)."""
     v = curve_522[0]
     p = vp.transient_volume(GLASS, U5, NU, 1.25 * v.N, slope=v.dlnH_dlnN, points=K)
     assert p.converged and p.settled

@@ -237,8 +237,10 @@ def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = Path("
     row["rel_H"] = abs(row["H"] - row["H_steady"]) / row["H_steady"]
     ok = (row["rel_S"] < SETTLE_TOL and row["rel_H"] < SETTLE_TOL and row["finite"]
           and row["budget_P"] < BUDGET_TOL and row["budget_E"] < BUDGET_TOL)
-    if c.prep != "none" and float(last.M_s) > 0:
-        # the layer cannot carry more than the strength of the locked material below it
+    if c.prep != "none":
+        # the layer cannot carry more than the strength of the locked material below it; also
+        # when only the seed shears (M_s is then reported as 0: a seed held under a stress
+        # above the strength is no settled state of the interface law)
         lock = sc.material
         sig_b = N + lock.g * float(last.M_layer)
         ok = ok and float(last.S) <= sig_b * max(lock.tan_phi_y, lock.sin_phi) * (1 + 1e-3)
