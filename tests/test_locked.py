@@ -287,8 +287,8 @@ def test_budgets_are_identities_at_every_record_through_yield_and_redeposition(e
 # (window, what happens in it, Simpson tolerances for M_layer, P_x, E_PT, P_sample)
 WINDOWS = [
     ((0.01, 0.2), "yield", (1e-3, 3e-4, 1e-4, 1e-2)),
-    ((0.32, 0.4), "redeposition starts", (1e-2, 3e-3, 1e-3, 1e-2)),
-    ((0.385, 0.4), "redeposition", (1e-3, 3e-4, 5e-4, 1e-2)),
+    ((0.32, 0.3995), "redeposition starts", (1e-2, 3e-3, 1e-3, 1e-2)),
+    ((0.385, 0.3995), "redeposition", (1e-3, 3e-4, 5e-4, 1e-2)),
 ]
 
 
@@ -316,10 +316,11 @@ def test_time_integrated_budgets_close_across_yield_and_redeposition(events_run)
     + F_upper), in three windows: [0.01, 0.2] s, the layer grows from the seed to 0.348 M_T
     (yield starts at 0.0226 s); [0.32, 0.4] s, u_L falls from 1 to 0.05 m/s, the stress at the
     bottom drops below the sliding friction N_f sin φ at 0.38104 s and the layer redeposits at
-    once (``events``); [0.385, 0.4] s, the layer redeposits down to 0.079 M_T. Windows end at
-    kinks of u_L (0.2, 0.4 s), where the rates are still smooth, and start after them: just
-    after a kink the stresses change within ~1 ms (the layer's inertia), which no quadrature
-    on the records can follow. Under the rate-independent limit the interface speed jumps
+    once (``events``); [0.385, 0.3995] s, the layer redeposits down to 0.079 M_T. Windows end
+    at or just before kinks of u_L (0.2, 0.4 s) and start after them: just after a kink the
+    stresses change within ~1 ms (the layer's inertia), which no quadrature on the records
+    can follow, and at 0.4 s the redeposition stops (u_L is held from there: the interface is
+    held at the kink), so the record at 0.4 s holds the rate after the switch. Under the rate-independent limit the interface speed jumps
     where the interface starts or stops; the quadrature is split there (``_integral``).
 
     Error relative to ∫|net source| dt over the window, measured with 12 cells (run.rtol = 1e-8):
