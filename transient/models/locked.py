@@ -75,10 +75,11 @@ from .bins import STATE_COMPACTED, STATE_REDEPOSITED, LockedLayer
 
 # interface laws (``LockedLayerPDE.law``): the finite-rate law, and the three sets of the
 # rate-independent limit (the interface held, on the yield line, at the redeposition point)
-LAW_RATE, LAW_HELD, LAW_YIELD, LAW_REDEPOSIT = 0, 1, 2, 3
-LAW_NAMES = {LAW_RATE: "rate", LAW_HELD: "held", LAW_YIELD: "yield", LAW_REDEPOSIT: "redeposit"}
+LAW_RATE, LAW_HELD, LAW_YIELD, LAW_REDEPOSIT, LAW_HELD_OVER = 0, 1, 2, 3, 4
+LAW_NAMES = {LAW_RATE: "rate", LAW_HELD: "held", LAW_YIELD: "yield", LAW_REDEPOSIT: "redeposit",
+             LAW_HELD_OVER: "held over the yield line"}
 # the value recorded as ``interface`` per law: +1 yielding, −1 redepositing, 0 held (and the rate law)
-LAW_SIGN = {LAW_RATE: 0.0, LAW_HELD: 0.0, LAW_YIELD: 1.0, LAW_REDEPOSIT: -1.0}
+LAW_SIGN = {LAW_RATE: 0.0, LAW_HELD: 0.0, LAW_YIELD: 1.0, LAW_REDEPOSIT: -1.0, LAW_HELD_OVER: 0.0}
 # relative perturbation of the directional differences of the interface condition
 _FD_REL = 1e-5
 #: relaxation time (s) of the residual of the limit's constraint (``_limit_rate``). Converged,
@@ -214,6 +215,14 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
             rate += MT / ti * (Sb - Sy) / Sy
         if Sb < Sc and Sc > 0.0:
             rate -= MT / ti * (Sc - Sb) / Sc * (Ms - Mseed) / Ms
+    elif law == LAW_HELD_OVER:
+        # held while the stress, above the yield line after a jump, falls back by itself:
+        # events: it stops falling (the yield set's natural speed turns positive: yield
+        # again and restore the constraint); it is back within VIOLATION of the line
+        r_y, nat_y, dG_y, b_y = _limit_rate(LAW_YIELD, u, w, out[:K], out[K:2 * K], Ms, N, Ndot, Ub, Ubdot, Tin, ti,
+                                            0.0, P, bnu, bkind, dmb, lawp)
+        evs[0] = nat_y / MT if math.isfinite(nat_y) else -1.0
+        evs[1] = VIOLATION - (Sb - Sy) / Sy
     elif law == LAW_HELD:
         # events: the stress reaches the yield line; it falls below the sliding friction
         if not full:
@@ -225,10 +234,19 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
                                         bnu, bkind, dmb, lawp)
         if not math.isfinite(rate):
             ok = False
-        # the speed the events watch: the natural one while the constraint holds, the full
-        # one while a violated constraint (entered with G0 = 0) is being restored
+        # the speed the events watch: the natural one while the constraint holds. While a
+        # violated constraint (entered with G0 = 0 after a jump) is being restored the
+        # interface moves only the way of its set and is not held until the constraint is
+        # met: the stress may fall back by itself (then it waits), but a stress beyond the
+        # strength is never left standing
         scale = Sy if law == LAW_YIELD else Sc
-        v = natural if abs(dG) <= VIOLATION * scale else rate
+        v = natural
+        if abs(dG) > VIOLATION * scale and math.isfinite(rate):
+            if law == LAW_YIELD:
+                v = rate  # its zero: the stress falls faster than τ_G restores it (LAW_HELD_OVER)
+            else:
+                rate = min(rate, 0.0)
+                v = -1.0
         if law == LAW_YIELD:
             # events: the interface would have to move back up; the whole sample shears
             evs[0] = -v / MT
@@ -549,7 +567,12 @@ class LockedLayerPDE(ShearModel):
             e = self.event_functions(K)(t, y)
             k = 0 if e[0] >= 0.0 else (1 if e[1] >= 0.0 else None)
         if k is not None:
-            if self.law == LAW_HELD:
+            if self.law == LAW_HELD_OVER:
+                if k == 0:
+                    self.law, self.G0 = LAW_YIELD, 0.0  # the stress stopped falling: restore the line
+                else:
+                    self.law = LAW_HELD
+            elif self.law == LAW_HELD:
                 violation = float(self._raw_events(K, LAW_HELD)(t, y)[k])
                 self.law = LAW_YIELD if k == 0 else LAW_REDEPOSIT
                 if violation > VIOLATION:
@@ -558,6 +581,8 @@ class LockedLayerPDE(ShearModel):
                     self.G0 = self.constraint(t, y)
                     if self._raw_events(K)(t, y)[0] >= 0.0:
                         self.law = LAW_HELD  # it would move the wrong way: the stress only touched the line
+            elif self.law == LAW_YIELD and self._raw_events(K, LAW_HELD)(t, y)[0] > VIOLATION:
+                self.law = LAW_HELD_OVER  # restoring the line, the stress fell faster by itself
             else:
                 self.law = LAW_HELD
             if self.law == LAW_HELD:
