@@ -53,25 +53,30 @@ class Staircase:
 def run_staircase(mat: Material, *, uL_levels, N_levels, physics: Physics | None = None, points: int = 24,
                   preparation: str = "overconsolidated", nu1: float | None = None, profile=None,
                   ramp: float = 0.5, t_level: float = 20.0, rtol: float = 1e-6, steady_tol: float = 1e-6,
-                  steady_window: float = 0.3, branches=None, progress=None) -> Staircase:
+                  steady_window: float = 0.3, branches=None, progress=None,
+                  constraint_time: float | None = None) -> Staircase:
     """Drive u_L (m/s) and N (Pa) through the given levels (equal-length sequences).
 
     Returns the settled state of each level and the sampled time series. ``branches``:
-    optional labels per level ("up"/"down").
+    optional labels per level ("up"/"down"). ``ramp`` (s): one ramp time for every level,
+    or one per level. ``constraint_time`` (s): τ_G of the rate-independent limit
+    (:class:`~transient.models.locked.LockedLayerPDE`; None: its default).
     """
     physics = physics or Physics()
     uL_levels = [float(x) for x in uL_levels]
     N_levels = [float(x) for x in N_levels]
+    ramps = [float(r) for r in np.broadcast_to(np.asarray(ramp, float), (len(uL_levels),))]
     locked = LockedLayer.preparation(mat, preparation, nu1=nu1, profile=profile)
     u_prev, N_prev = 0.0, N_levels[0]
     t = 0.0
     eq = LockedLayerPDE(mat, physics, u_L=History.from_table(0.0, "u_L", "m/s"),
-                        N=History.from_table(N_prev, "N", "Pa"), locked=locked)
+                        N=History.from_table(N_prev, "N", "Pa"), locked=locked,
+                        **({} if constraint_time is None else {"constraint_time": constraint_time}))
     K = points
     grid = eq.grid(K)
     state = eq.state(grid, np.zeros(K), np.full(K, 1e-8))
     out = Staircase()
-    for i, (uL, N) in enumerate(zip(uL_levels, N_levels)):
+    for i, (uL, N, ramp) in enumerate(zip(uL_levels, N_levels, ramps)):
         eq.u_L = History.from_table([[t, u_prev], [t + ramp, uL]], "u_L", "m/s", minimum=0.0)
         eq.N = History.from_table([[t, N_prev], [t + ramp, N]], "N", "Pa", minimum=0.0, strict=True)
         solver = BDFSolver(eq, rtol=rtol)

@@ -67,7 +67,7 @@ from ..discrete.walls import NWALL
 from ..physics.closures import f2
 from ..physics.compiled import jit
 from ..physics.history import History
-from ..physics.params import Material
+from ..physics.params import Material, ParameterError
 from ..physics.switches import Physics
 from ..physics.yield_law import KIND_CRITICAL, L_SINPHI, law_vector, mu_yield_L, nu_for_strength_L
 from .base import Evaluation, ShearModel, layer_record, stack
@@ -371,7 +371,7 @@ class LockedLayerPDE(ShearModel):
     extra_names = ("M_s",)
 
     def __init__(self, mat: Material, physics: Physics, *, u_L: History, N: History, locked: LockedLayer,
-                 M_s0: float | None = None, T_in: float = 1e-8):
+                 M_s0: float | None = None, T_in: float = 1e-8, constraint_time: float = TAU_G):
         """
         Args:
             mat: material parameters (SI)
@@ -381,6 +381,11 @@ class LockedLayerPDE(ShearModel):
             locked: the locked material (its densities and states per bin)
             M_s0: initial mass of the shear layer, kg/m² (default the seed)
             T_in: granular temperature of material entering the layer on yield, m²/s²
+            constraint_time: τ_G (s, > 0; default ``TAU_G`` = 1e-4 s), the relaxation time of
+                what the discretisation leaves of the rate-independent limit's constraint
+                (``_limit_rate``); unused by the finite-rate law. Exposed to show the
+                settled state does not depend on it (protocols/yield_convergence.py,
+                docs/numerics.md §11.2), not as a physical parameter.
         """
         super().__init__(mat, physics, u_L, N, "load")
         self.locked = locked
@@ -390,9 +395,7 @@ class LockedLayerPDE(ShearModel):
         self.yield_time = float(physics.yield_time)  # 0: the rate-independent limit
         #: the interface law in force (LAW_*): the finite-rate law, or the set of the limit
         self.law = LAW_RATE if self.yield_time > 0 else LAW_HELD
-        #: relaxation time (s) of what the discretisation leaves of the limit's constraint
-        #: (docs/numerics.md §11: the settled state does not depend on it)
-        self.tau_G = TAU_G
+        self.constraint_time = constraint_time
         #: (t, law) at every switch of the limit's set, for the records of the past
         self.law_journal: list[tuple[float, int, float]] = []
         #: G where the moving set in force was entered (Pa; see ``_limit_rate``)
@@ -405,6 +408,20 @@ class LockedLayerPDE(ShearModel):
         self.locked.has_loose = bool(np.any(_loose_mask(locked.nu, locked.kind, locked.dmb, N(0.0),
                                                         self.P[op.GRAV], self.lawp)))
         self.events: list[tuple[float, str, float]] = []
+
+    @property
+    def constraint_time(self) -> float:
+        """τ_G (s): relaxation time of what the discretisation leaves of the limit's
+        constraint (docs/numerics.md §11.2: the settled state does not depend on it)."""
+        return self.tau_G
+
+    @constraint_time.setter
+    def constraint_time(self, value: float) -> None:
+        v = value
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise ParameterError(f"parameter 'constraint_time' = {value!r} s is outside the allowed range > 0 "
+                                 "(finite)")
+        self.tau_G = float(v)
 
     # unknowns -----------------------------------------------------------------------
     def grid(self, points: int) -> CartesianGrid:

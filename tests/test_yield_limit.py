@@ -1,0 +1,95 @@
+"""The rate-independent interface law (the default) against the finite-rate law it is the limit of.
+
+docs/model.md §8.3 (the laws), §8.6 (the speed of the interface), docs/numerics.md §11
+(how the limit is integrated, the convergence table of protocols/yield_convergence.py).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from transient.experiments import yield_convergence as yc
+from transient.models.locked import LockedLayerPDE
+from transient.models.bins import LockedLayer
+from transient.physics.history import History
+from transient.physics.params import ParameterError, material
+from transient.physics.switches import Physics
+
+
+def rel(a, b):
+    return abs(a - b) / abs(b)
+
+
+@pytest.fixture(scope="module")
+def ramp_1ms():
+    """partial_glass (160 Pa, 32 cells), u_L 0 -> 1 m/s in 1 ms: the limit at τ_G = 1e-4 s
+    (default) and 1e-6 s, the finite-rate law at t_i = 1e-4 and 1e-6 s."""
+    return {"limit": yc.startup(0.001), "tau_G 1e-6": yc.startup(0.001, constraint_time=1e-6),
+            "t_i 1e-4": yc.startup(0.001, yield_time=1e-4), "t_i 1e-6": yc.startup(0.001, yield_time=1e-6)}
+
+
+@pytest.mark.slow
+def test_a_1_ms_ramp_settles_at_the_limit_without_more_steps(ramp_1ms):
+    """The issue's requirement for ramps down to 1 ms: the default (the limit) within 0.5 % in
+    M_s of the finite-rate law at t_i = 1e-6 s (measured 5.54312 against 5.54046 kg/m²,
+    4.8e-4), the finite rate approaching it from below (t_i = 1e-4: 5.33495), and the
+    limit's step count at most 1.5 times the finite-rate law's at t_i = 1e-4 (measured 559
+    against 558)."""
+    r = ramp_1ms
+    assert all(c.settled for c in r.values())
+    lim = r["limit"].M_s
+    assert rel(r["t_i 1e-6"].M_s, lim) < 5e-3
+    assert r["t_i 1e-4"].M_s < r["t_i 1e-6"].M_s < lim  # the finite rate lags behind the limit
+    assert r["limit"].steps <= 1.5 * r["t_i 1e-4"].steps
+
+
+@pytest.mark.slow
+def test_the_settled_state_does_not_depend_on_the_constraint_time(ramp_1ms):
+    """τ_G relaxes only what the discretisation leaves of the constraint: the settled M_s of
+    the 1 ms ramp at τ_G = 1e-4 and 1e-6 s agree within 1e-5 (measured 2.0e-6; at 1e-2 s,
+    ten times the ramp, the constraint's lag τ_G dG/dt shows: −4.8e-5)."""
+    assert rel(ramp_1ms["tau_G 1e-6"].M_s, ramp_1ms["limit"].M_s) < 1e-5
+
+
+def test_constraint_time_is_validated():
+    mat = material("glass")
+    kw = dict(u_L=History.from_table(0.0, "u_L", "m/s"), N=History.from_table(160.0, "N", "Pa"),
+              locked=LockedLayer.preparation(mat, "overconsolidated"))
+    assert LockedLayerPDE(mat, Physics(), **kw).constraint_time == 1e-4
+    for bad in (0.0, -1e-4, math.nan, math.inf, "1e-4"):
+        with pytest.raises(ParameterError, match="constraint_time"):
+            LockedLayerPDE(mat, Physics(), constraint_time=bad, **kw)
+
+
+@pytest.mark.slow
+def test_a_load_drop_yields_and_the_finite_rate_converges_at_first_order():
+    """1000 Pa, a layer grown at u_L = 2 m/s, then the load lowered to 500 Pa in 0.01 s: the
+    strength falls with the load at once, the stress at the interface lags behind it and the
+    layer yields by 5 % (measured 6.69103 -> 7.03888 kg/m²). The finite-rate law converges
+    to the limit at first order (t_i = 1e-3: error −2.44e-3, 1e-4: −2.51e-4, order 0.99)."""
+    got = {ti: yc.load_drop(drop=0.01, yield_time=ti) for ti in (0.0, 1e-3, 1e-4)}
+    assert all(c.settled for c in got.values())
+    grown, dropped = got[0.0].levels
+    assert dropped > 1.03 * grown  # it yielded
+    lim = dropped
+    e3, e4 = rel(got[1e-3].M_s, lim), rel(got[1e-4].M_s, lim)
+    assert 0.8 < np.log10(e3 / e4) < 1.2
+    assert got[1e-3].M_s < got[1e-4].M_s < lim
+
+
+def test_the_interface_grows_slower_than_momentum_diffuses():
+    """Sudden start-up (partial_glass, u_L 0 -> 1 m/s in 10 µs): from 20 µs to 1 ms the layer
+    mass stays within a factor 2.5 of the diffusive estimate √(μ_eff t) scaled by 3.2
+    (measured M_s/√(μ_eff t) from 4.34 to 2.20), and it falls monotonically: the interface
+    grows slower than √t, like t^0.26 from 20 to 200 µs (d ln M_s/d ln t measured 0.25–0.26),
+    never faster than momentum diffuses (docs/model.md §8.6)."""
+    g = yc.sudden_startup(ramp=1e-5, u_top=1.0, until=1e-3, interval=1e-5)
+    assert np.all(g.interface[g.t > 2e-5] == 1.0)  # yielding throughout the window
+    w = (g.t >= 2e-5 - 1e-12) & (g.t <= 1e-3 + 1e-12)
+    ratio = g.ratio()[w]
+    assert np.all((ratio > 2.0) & (ratio < 5.0))
+    assert np.all(np.diff(ratio) < 0)
+    early = (g.t >= 2e-5 - 1e-12) & (g.t <= 2e-4 + 1e-12)
+    x = g.exponent()[early]
+    assert np.all((x > 0.2) & (x < 0.3))
