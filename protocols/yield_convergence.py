@@ -13,11 +13,12 @@ steady state and reduced to its settled layer mass M_s:
   load at once, the stress at the interface lags behind it, and the layer yields by 5 %.
 
 For each: the limit (``physics.yield_time`` = 0, the default), the finite-rate law at
-t_i = 1e-2 … 1e-6 s, and the limit at τ_G (``LockedLayerPDE.constraint_time``) = 1e-2,
-1e-4 (the default), 1e-6 s. Writes the relative error of each against the default limit,
-the observed order log10(e(t_i)/e(t_i/10)), accepted steps and wall time (the first run
-only warms up the compiled kernels and is not timed) to outputs/yield_convergence.csv, and
-the figure outputs/yield_convergence.png. Runs in about 5 minutes on 2 cores (t_i = 1e-6 only for
+t_i = 1e-2 … 1e-6 s, the limit at τ_G (``LockedLayerPDE(constraint_time=...)``) = 1e-2,
+1e-4 (the default), 1e-6 s, and the limit with the event margin (``event_margin``) 1e-8
+instead of 1e-6. Writes the relative error of each against the default limit, the observed
+order log10(e(10 t_i)/e(t_i)), the same against the limit at the margin 1e-8, accepted
+steps and wall time (the first run only warms up the compiled kernels and is not timed) to
+outputs/yield_convergence.csv, and the figure outputs/yield_convergence.png. Runs in about 5 minutes on 2 cores (t_i = 1e-6 only for
 the start-ups: with 10 s ramps it takes more than 5 minutes per run).
 
 Run from the repository root: ``python3 protocols/yield_convergence.py``.
@@ -37,6 +38,7 @@ from transient.experiments import yield_convergence as yc  # noqa: E402
 # parameters ---------------------------------------------------------------------------
 T_I = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6]     # finite-rate interface times t_i (s)
 TAU_G = [1e-2, 1e-6]                     # constraint times of the limit besides the default 1e-4 s
+MARGIN = 1e-8                            # event margin of the limit besides the default 1e-6
 # case: (run, the t_i it is run at). The cases with 10 s ramps stop at t_i = 1e-5: at 1e-6
 # the finite-rate law takes more than 5 minutes per run (its steps grow like 1/t_i).
 CASES = {
@@ -53,50 +55,61 @@ yc.startup(0.02, u_top=0.25)  # compile the kernels (not timed)
 rows = []
 for name, (run, t_is) in CASES.items():
     lim = run()
-    rows.append(dict(case=name, law="limit", t_i=0.0, tau_G=1e-4, M_s=lim.M_s, error=0.0, order=math.nan,
-                     steps=lim.steps, wall_s=lim.wall, settled=lim.settled))
+    fine = run(options={"event_margin": MARGIN})
+
+    def row(law, t_i, tau_G, margin, c, order=math.nan, order_m=math.nan):
+        return dict(case=name, law=law, t_i=t_i, tau_G=tau_G, margin=margin, M_s=c.M_s,
+                    error=(c.M_s - lim.M_s) / lim.M_s, order=order, error_m=(c.M_s - fine.M_s) / fine.M_s,
+                    order_m=order_m, steps=c.steps, wall_s=c.wall, settled=c.settled)
+
+    rows.append(row("limit", 0.0, 1e-4, 1e-6, lim))
+    rows.append(row("limit", 0.0, 1e-4, MARGIN, fine))
     for tg in TAU_G:
-        c = run(constraint_time=tg)
-        rows.append(dict(case=name, law="limit", t_i=0.0, tau_G=tg, M_s=c.M_s, error=(c.M_s - lim.M_s) / lim.M_s,
-                         order=math.nan, steps=c.steps, wall_s=c.wall, settled=c.settled))
+        rows.append(row("limit", 0.0, tg, 1e-6, run(options={"constraint_time": tg})))
     prev = None
     for ti in t_is:
-        c = run(yield_time=ti)
-        e = (c.M_s - lim.M_s) / lim.M_s
-        order = math.log10(abs(prev / e)) if prev else math.nan
-        rows.append(dict(case=name, law="rate", t_i=ti, tau_G=math.nan, M_s=c.M_s, error=e, order=order,
-                         steps=c.steps, wall_s=c.wall, settled=c.settled))
-        prev = e
+        r = row("rate", ti, math.nan, math.nan, run(yield_time=ti))
+        if prev:
+            r["order"] = math.log10(abs(prev["error"] / r["error"]))
+            r["order_m"] = math.log10(abs(prev["error_m"] / r["error_m"]))
+        rows.append(r)
+        prev = r
     for r in rows:
         if r["case"] == name:
-            print(f"{name:14s} {r['law']:5s} t_i={r['t_i']:7.0e} tau_G={r['tau_G']:7.0e} M_s={r['M_s']:.6f} "
-                  f"err={r['error']:+.3e} order={r['order']:.2f} steps={r['steps']} wall={r['wall_s']:.1f} s",
-                  flush=True)
+            print(f"{name:14s} {r['law']:5s} t_i={r['t_i']:7.0e} tau_G={r['tau_G']:7.0e} margin={r['margin']:7.0e} "
+                  f"M_s={r['M_s']:.6f} err={r['error']:+.3e} order={r['order']:.2f} err_m={r['error_m']:+.3e} "
+                  f"order_m={r['order_m']:.2f} steps={r['steps']} wall={r['wall_s']:.1f} s", flush=True)
 
 # output -------------------------------------------------------------------------------
 OUT.mkdir(exist_ok=True)
 with open(OUT / "yield_convergence.csv", "w", newline="") as f:
     w = csv.writer(f)
-    w.writerow(["case", "law", "t_i_s", "tau_G_s", "M_s_kg_m2", "rel_error", "observed_order", "steps", "wall_s",
-                "settled"])
+    w.writerow(["case", "law", "t_i_s", "tau_G_s", "event_margin", "M_s_kg_m2", "rel_error", "observed_order",
+                "rel_error_margin_1e-8", "observed_order_margin_1e-8", "steps", "wall_s", "settled"])
+
+    def fmt(x, f):
+        return "" if math.isnan(x) else format(x, f)
+
     for r in rows:
-        w.writerow([r["case"], r["law"], f"{r['t_i']:.0e}", f"{r['tau_G']:.0e}", f"{r['M_s']:.6f}",
-                    f"{r['error']:.3e}", "" if math.isnan(r["order"]) else f"{r['order']:.2f}", r["steps"],
-                    f"{r['wall_s']:.1f}", r["settled"]])
+        w.writerow([r["case"], r["law"], f"{r['t_i']:.0e}", fmt(r["tau_G"], ".0e"), fmt(r["margin"], ".0e"),
+                    f"{r['M_s']:.6f}", f"{r['error']:.3e}", fmt(r["order"], ".2f"), f"{r['error_m']:.3e}",
+                    fmt(r["order_m"], ".2f"), r["steps"], f"{r['wall_s']:.1f}", r["settled"]])
 
 # plot ---------------------------------------------------------------------------------
 fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.2), constrained_layout=True)
-for colour, name in zip(COLOURS, CASES):
+for colour, name in zip(COLOURS, CASES):  # errors against the default limit
     rate = [r for r in rows if r["case"] == name and r["law"] == "rate"]
     ti = [r["t_i"] for r in rate]
     ax.loglog(ti, [abs(r["error"]) for r in rate], "-", color=colour, label=name)
+    ax.loglog(ti, [abs(r["error_m"]) for r in rate], "--", color=colour, lw=0.9)
     for r in rate:  # filled: the finite rate settles below the limit, open: above it
         ax.plot(r["t_i"], abs(r["error"]), "o", color=colour, mfc=colour if r["error"] < 0 else "white")
     bx.loglog(ti, [r["steps"] for r in rate], "o-", color=colour, label=name + ", finite rate")
-    base = next(r for r in rows if r["case"] == name and r["law"] == "limit" and r["tau_G"] == 1e-4)
+    base = rows[[r["case"] for r in rows].index(name)]  # the default limit
     bx.axhline(base["steps"], color=colour, ls="--", lw=1, label=name + ", limit")
 guide = [1e-6, 1e-2]
 ax.loglog(guide, [0.3 * g for g in guide], "k:", lw=1, label="slope 1")
+ax.plot([], [], "k--", lw=0.9, label=f"against the limit at\nevent margin {MARGIN:.0e}")
 ax.axhline(5e-3, color="0.5", lw=0.8)
 ax.text(1.2e-6, 5.6e-3, "0.5 %", color="0.4", fontsize=8)
 ax.set_xlabel(r"$t_i$ (s)")

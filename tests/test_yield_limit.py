@@ -25,7 +25,7 @@ def rel(a, b):
 def ramp_1ms():
     """partial_glass (160 Pa, 32 cells), u_L 0 -> 1 m/s in 1 ms: the limit at τ_G = 1e-4 s
     (default) and 1e-6 s, the finite-rate law at t_i = 1e-4 and 1e-6 s."""
-    return {"limit": yc.startup(0.001), "tau_G 1e-6": yc.startup(0.001, constraint_time=1e-6),
+    return {"limit": yc.startup(0.001), "tau_G 1e-6": yc.startup(0.001, options={"constraint_time": 1e-6}),
             "t_i 1e-4": yc.startup(0.001, yield_time=1e-4), "t_i 1e-6": yc.startup(0.001, yield_time=1e-6)}
 
 
@@ -52,14 +52,20 @@ def test_the_settled_state_does_not_depend_on_the_constraint_time(ramp_1ms):
     assert rel(ramp_1ms["tau_G 1e-6"].M_s, ramp_1ms["limit"].M_s) < 1e-5
 
 
-def test_constraint_time_is_validated():
+def test_the_numerical_constants_of_the_limit_are_validated():
+    """constraint_time (τ_G, s) > 0 and finite; event_margin in (0, 1e-2]; defaults kept."""
     mat = material("glass")
     kw = dict(u_L=History.from_table(0.0, "u_L", "m/s"), N=History.from_table(160.0, "N", "Pa"),
               locked=LockedLayer.preparation(mat, "overconsolidated"))
-    assert LockedLayerPDE(mat, Physics(), **kw).constraint_time == 1e-4
-    for bad in (0.0, -1e-4, math.nan, math.inf, "1e-4"):
-        with pytest.raises(ParameterError, match="constraint_time"):
-            LockedLayerPDE(mat, Physics(), constraint_time=bad, **kw)
+    eq = LockedLayerPDE(mat, Physics(), **kw)
+    assert eq.constraint_time == 1e-4 and eq.event_margin == 1e-6
+    for name, bads in (("constraint_time", (0.0, -1e-4, math.nan, math.inf, "1e-4", True)),
+                       ("event_margin", (0.0, -1e-6, 0.1, math.nan, "1e-6"))):
+        for bad in bads:
+            with pytest.raises(ParameterError, match=name):
+                LockedLayerPDE(mat, Physics(), **{name: bad}, **kw)
+    with pytest.raises(ParameterError, match="constraint_time"):
+        eq.constraint_time = -1.0
 
 
 @pytest.mark.slow

@@ -54,13 +54,14 @@ def run_staircase(mat: Material, *, uL_levels, N_levels, physics: Physics | None
                   preparation: str = "overconsolidated", nu1: float | None = None, profile=None,
                   ramp: float = 0.5, t_level: float = 20.0, rtol: float = 1e-6, steady_tol: float = 1e-6,
                   steady_window: float = 0.3, branches=None, progress=None,
-                  constraint_time: float | None = None) -> Staircase:
+                  model_options: dict | None = None) -> Staircase:
     """Drive u_L (m/s) and N (Pa) through the given levels (equal-length sequences).
 
     Returns the settled state of each level and the sampled time series. ``branches``:
     optional labels per level ("up"/"down"). ``ramp`` (s): one ramp time for every level,
-    or one per level. ``constraint_time`` (s): τ_G of the rate-independent limit
-    (:class:`~transient.models.locked.LockedLayerPDE`; None: its default).
+    or one per level. ``model_options``: keyword arguments of
+    :class:`~transient.models.locked.LockedLayerPDE` (``constraint_time``, ``event_margin``:
+    the numerical constants of the rate-independent limit; None: the defaults).
     """
     physics = physics or Physics()
     uL_levels = [float(x) for x in uL_levels]
@@ -71,7 +72,7 @@ def run_staircase(mat: Material, *, uL_levels, N_levels, physics: Physics | None
     t = 0.0
     eq = LockedLayerPDE(mat, physics, u_L=History.from_table(0.0, "u_L", "m/s"),
                         N=History.from_table(N_prev, "N", "Pa"), locked=locked,
-                        **({} if constraint_time is None else {"constraint_time": constraint_time}))
+                        **(model_options or {}))
     K = points
     grid = eq.grid(K)
     state = eq.state(grid, np.zeros(K), np.full(K, 1e-8))

@@ -2,7 +2,9 @@
 
 Three cases, each reduced to one settled number, the layer mass M_s (kg/m²), so that the
 finite-rate law at t_i (``physics.yield_time``, s) can be compared with the limit
-(t_i = 0) and the limit at several τ_G (``constraint_time``, s):
+(t_i = 0), and the limit with its numerical constants changed (``options``: keyword
+arguments of :class:`~transient.models.locked.LockedLayerPDE`, ``constraint_time`` τ_G in s,
+``event_margin``):
 
 * :func:`startup`: a fast start-up of ``protocols/scenes/partial_glass.toml`` (u_L from 0 to
   ``u_top`` in ``ramp`` s at 160 Pa), to steady state;
@@ -44,16 +46,18 @@ class Case:
     levels: tuple = ()
 
 
-def startup(ramp: float, *, u_top: float = 1.0, yield_time: float = 0.0, constraint_time: float | None = None,
+def startup(ramp: float, *, u_top: float = 1.0, yield_time: float = 0.0, options: dict | None = None,
             scene: str = SCENE, sets=()) -> Case:
     """Start-up of ``scene`` with u_L from 0 to ``u_top`` (m/s) in ``ramp`` (s), run to steady
-    state under the interface law ``yield_time`` (s; 0 the limit) and, in the limit, τ_G =
-    ``constraint_time`` (s; None: the default)."""
+    state under the interface law ``yield_time`` (s; 0 the limit) with the model ``options``
+    (None: the defaults)."""
     s = [f"history.u_L=[[0,0],[{ramp!r},{u_top!r}]]"] + ([f"physics.yield_time={yield_time!r}"] if yield_time else [])
     sc = load_scene(scene, sets=s + list(sets))
     run = setup(sc, None, progress=False, figure=False)
-    if constraint_time is not None:
-        run.eq.constraint_time = constraint_time
+    for k, v in (options or {}).items():
+        if k not in ("constraint_time", "event_margin"):
+            raise ValueError(f"unknown option {k!r} (constraint_time, event_margin)")
+        setattr(run.eq, k, v)  # validated by the model
     w0 = time.perf_counter()
     r = run.run()
     wall = time.perf_counter() - w0
@@ -61,27 +65,27 @@ def startup(ramp: float, *, u_top: float = 1.0, yield_time: float = 0.0, constra
     return Case(M, int(r.summary["steps"]), wall, r.status == "steady", (M,))
 
 
-def _stairs(uL, N, ramp, yield_time, constraint_time, points) -> Case:
+def _stairs(uL, N, ramp, yield_time, options, points) -> Case:
     w0 = time.perf_counter()
     res = run_staircase(material("glass"), uL_levels=uL, N_levels=N, points=points, ramp=ramp,
-                        physics=Physics(yield_time=yield_time), constraint_time=constraint_time)
+                        physics=Physics(yield_time=yield_time), model_options=options)
     wall = time.perf_counter() - w0
     return Case(res.levels[-1].M_s, sum(lev.steps for lev in res.levels), wall,
                 all(lev.settled for lev in res.levels), tuple(lev.M_s for lev in res.levels))
 
 
 def staircase(*, uL=(2.0, 0.25, 0.1), N: float = 1000.0, ramp: float = 10.0, yield_time: float = 0.0,
-              constraint_time: float | None = None, points: int = 24) -> Case:
+              options: dict | None = None, points: int = 24) -> Case:
     """A u_L staircase (m/s) of glass at the load N (Pa), ``ramp`` s between levels, each run
     to steady state; M_s of the last level, steps and wall time summed over the levels."""
-    return _stairs(list(uL), [N] * len(uL), ramp, yield_time, constraint_time, points)
+    return _stairs(list(uL), [N] * len(uL), ramp, yield_time, options, points)
 
 
 def load_drop(*, u_L: float = 2.0, N=(1000.0, 500.0), grow: float = 10.0, drop: float = 0.1,
-              yield_time: float = 0.0, constraint_time: float | None = None, points: int = 24) -> Case:
+              yield_time: float = 0.0, options: dict | None = None, points: int = 24) -> Case:
     """Glass at u_L (m/s): a layer grown at the load N[0] (Pa; u_L reached in ``grow`` s, then
     steady), then the load lowered to N[1] in ``drop`` s at constant u_L, to steady state."""
-    return _stairs([u_L, u_L], list(N), [grow, drop], yield_time, constraint_time, points)
+    return _stairs([u_L, u_L], list(N), [grow, drop], yield_time, options, points)
 
 
 @dataclass

@@ -17,7 +17,8 @@
                  (piecewise linear, held after the last point; a repeated time is a jump)
     [physics]    gravity, friction, wall_slip, wall_energy, gradnu_flux, compression = true|false;
                  T_floor (m²/s²), eps_shear (1/s), eps_slip (m/s);
-                 yield_time (s, 0.01), seed (fraction of M_T, 2e-3): interface law of partial shearing
+                 yield_time (s, 0: the rate-independent limit; > 0 the finite-rate law's t_i), seed
+                 (fraction of M_T, 2e-3): interface law of partial shearing (docs/model.md §8.3)
                  source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
                  vertical_inertia = true|false (false): the vertical momentum balance in time
                  (compaction and dilation waves; load mode, complete shearing; atol_u then

@@ -6,7 +6,12 @@ the locked layer moving with the lower plate, e_w = e_i, tan δ = tan δ_i, φ' 
 below it the locked layer, rigid, moving with the lower plate and keeping the density
 it has, stored on a fine fixed grid of the mass coordinate (``bins``).
 
-Interface rules (applied in time; ``yield_time`` t_i is their only rate constant):
+Interface rules (docs/model.md §8.3). The default (``yield_time`` = 0) is their
+rate-independent limit: the interface is held, or it yields (redeposits) exactly as fast as
+keeps S_b = S_y (S_b = S_c), switching between these sets at state events
+(``event_functions``, ``handle_event``; ``_limit_rate``; docs/numerics.md §11.1). With
+``yield_time`` t_i > 0 the rules are applied at a finite rate, as stated here; that law
+converges to the limit at first order in t_i (docs/numerics.md §11.2):
 
 * yield: the locked material at the interface joins the shear layer while the shear
   stress it carries, S_b = −τ(interface), exceeds its strength σ_b max(μ_y, sin φ)
@@ -32,8 +37,9 @@ Interface rules (applied in time; ``yield_time`` t_i is their only rate constant
   accepted step); it joins the shear layer only once at the critical state.
 
 Both rates vanish in a steady state, which therefore lies on the yield line or at the end
-of the steady curve (or holds its mass below the line), whatever t_i: the tests show the
-settled state does not depend on it.
+of the steady curve (or holds its mass below the line), whatever t_i. Which point it
+settles at depends on the path: the finite rate lags behind the limit, and the settled M_s
+differs from the limit's by O(t_i) (docs/numerics.md §11.2).
 
 Budgets: the mass that crosses the interface carries momentum and PT energy into (yield)
 or out of (redeposition) the shear layer; with it the momentum and energy budgets of the
@@ -81,16 +87,22 @@ LAW_NAMES = {LAW_RATE: "rate", LAW_HELD: "held", LAW_YIELD: "yield", LAW_REDEPOS
 LAW_SIGN = {LAW_RATE: 0.0, LAW_HELD: 0.0, LAW_YIELD: 1.0, LAW_REDEPOSIT: -1.0}
 # relative perturbation of the directional differences of the interface condition
 _FD_REL = 1e-5
-#: relaxation time (s) of the residual of the limit's constraint (``_limit_rate``). Converged,
-#: not tuned: settled states agree to 2e-6 relative for τ_G from 1e-6 to 1e-2 s (the 1000 Pa
-#: staircase 2 → 0.25 → 0.1 m/s through redeposition: M_s = 0.405026 and 0.244913 M_T; the
-#: 0.02 s start-up of partial_glass: 10.02798 kg/m²; docs/numerics.md §11); the transient
-#: lag of the constraint is τ_G dG/dt, and steps grow with τ_G (559 against 380 steps at 1e-2).
+#: relaxation time (s) of the residual of the limit's constraint (``_limit_rate``; the
+#: argument ``constraint_time`` of LockedLayerPDE). Converged, not tuned: settled states at
+#: τ_G = 1e-6 s agree with it to 2e-6 relative (0.02 s and 1 ms start-ups of partial_glass,
+#: the 1000 Pa staircase 2 → 0.25 → 0.1 m/s through redeposition, a load drop 1000 → 500 Pa;
+#: protocols/yield_convergence.py, docs/numerics.md §11.2); at 1e-2 s, longer than a fast
+#: ramp, the transient lag of the constraint, τ_G dG/dt, shows (1 ms ramp: −4.8e-5), and
+#: steps grow with τ_G.
 TAU_G = 1e-4
 #: a held interface yields (or redeposits) again only once the stress has moved beyond where
 #: it stopped by this fraction of the strength (of the sliding friction): on a settled layer
 #: the integrator's noise would otherwise switch it on and off at every step with nothing
-#: moving (docs/numerics.md §11: the settled M_s moves by < 1e-6 between 1e-6 and 1e-8)
+#: moving (the argument ``event_margin`` of LockedLayerPDE). Its effect on settled states
+#: (docs/numerics.md §11.2, protocols/yield_convergence.py): 1e-8 instead of 1e-6 moves the
+#: 0.02 s start-up and the load drop by ≤ 2e-6, but the end of the redeposition of the 1000 Pa
+#: staircase 2 → 0.25 → 0.1 m/s by −2.0e-5 (a curve end: the stress there is nearly
+#: stationary in M_s, so a 1e-6 offset of it moves M_s 20 times as much).
 EVENT_MARGIN = 1e-6
 
 
@@ -359,7 +371,10 @@ class LockedLayerPDE(ShearModel):
     \max(\mu_y, \sin\phi)` the strength of the locked material below it
     (:math:`\sigma_b = N + g M_s`, :math:`\mu_y` from :mod:`transient.physics.yield_law`),
     :math:`S_c = N_f(\nu_b) \sin\phi` the sliding friction of the layer's own material at
-    its base, :math:`t_i` the interface rate constant ``yield_time`` (s), and
+    its base, :math:`t_i` the interface rate constant ``yield_time`` (s; this finite-rate
+    law is the option, the default ``yield_time`` = 0 is its limit t_i → 0: held, or
+    :math:`dM_s/dt` such that :math:`S_b = S_y` while yielding, :math:`S_b = S_c` while
+    redepositing, docs/model.md §8.3), and
     :math:`R_u, R_T` the remap of u and T through the cell faces that move with the
     stretching layer (upwind; material that yields enters at u_L and T_in).
 
@@ -371,7 +386,8 @@ class LockedLayerPDE(ShearModel):
     extra_names = ("M_s",)
 
     def __init__(self, mat: Material, physics: Physics, *, u_L: History, N: History, locked: LockedLayer,
-                 M_s0: float | None = None, T_in: float = 1e-8, constraint_time: float = TAU_G):
+                 M_s0: float | None = None, T_in: float = 1e-8, constraint_time: float = TAU_G,
+                 event_margin: float = EVENT_MARGIN):
         """
         Args:
             mat: material parameters (SI)
@@ -386,6 +402,10 @@ class LockedLayerPDE(ShearModel):
                 (``_limit_rate``); unused by the finite-rate law. Exposed to show the
                 settled state does not depend on it (protocols/yield_convergence.py,
                 docs/numerics.md §11.2), not as a physical parameter.
+            event_margin: (0, 1e-2], default ``EVENT_MARGIN`` = 1e-6: how far, as a fraction
+                of the bound, the stress on a held interface must move beyond where it
+                stopped before the interface yields or redeposits again (numerical, exposed
+                to show its effect, docs/numerics.md §11.1–11.2).
         """
         super().__init__(mat, physics, u_L, N, "load")
         self.locked = locked
@@ -396,6 +416,7 @@ class LockedLayerPDE(ShearModel):
         #: the interface law in force (LAW_*): the finite-rate law, or the set of the limit
         self.law = LAW_RATE if self.yield_time > 0 else LAW_HELD
         self.constraint_time = constraint_time
+        self.event_margin = event_margin
         #: (t, law) at every switch of the limit's set, for the records of the past
         self.law_journal: list[tuple[float, int, float]] = []
         #: G where the moving set in force was entered (Pa; see ``_limit_rate``)
@@ -422,6 +443,19 @@ class LockedLayerPDE(ShearModel):
             raise ParameterError(f"parameter 'constraint_time' = {value!r} s is outside the allowed range > 0 "
                                  "(finite)")
         self.tau_G = float(v)
+
+    @property
+    def event_margin(self) -> float:
+        """Fraction of the bound by which the stress on a held interface must move beyond
+        where it stopped before the interface moves again (``EVENT_MARGIN``)."""
+        return self._event_margin
+
+    @event_margin.setter
+    def event_margin(self, value: float) -> None:
+        v = value
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= 1e-2):
+            raise ParameterError(f"parameter 'event_margin' = {value!r} is outside the allowed range (0, 1e-2]")
+        self._event_margin = float(v)
 
     # unknowns -----------------------------------------------------------------------
     def grid(self, points: int) -> CartesianGrid:
@@ -500,7 +534,7 @@ class LockedLayerPDE(ShearModel):
         an event is an upward zero crossing. Held: (S_b − S_y)/S_y (the stress reaches the
         yield line) and (S_c − S_b)/S_c (it falls below the sliding friction; only above the
         seed), each less what it was when the interface was last held, if that was ≥ 0, and
-        less ``EVENT_MARGIN`` (a layer held where it stopped, on the line or at a
+        less ``event_margin`` (default ``EVENT_MARGIN``; a layer held where it stopped, on the line or at a
         redeposition point, yields or redeposits again only once the stress moves beyond
         where it stopped). Yielding: −Ṁ*/M_T (the interface would have to move back up; Ṁ*
         the speed that holds the constraint's residual where it is, see ``_limit_rate``:
@@ -547,7 +581,7 @@ class LockedLayerPDE(ShearModel):
             if self.law == LAW_HELD:
                 # held from here: its events count from where the stress is now (the
                 # constraint it left holds to ~1e-9 of its scale), plus EVENT_MARGIN
-                self._held_offset = np.maximum(self._raw_events(K, LAW_HELD)(t, y), 0.0) + EVENT_MARGIN
+                self._held_offset = np.maximum(self._raw_events(K, LAW_HELD)(t, y), 0.0) + self.event_margin
         if self.law != law0:
             self.law_journal.append((float(t), self.law, self.G0))
             self.events.append((float(t), "interface " + LAW_NAMES[self.law], float(y[-1])))
