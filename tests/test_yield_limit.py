@@ -68,7 +68,6 @@ def test_the_numerical_constants_of_the_limit_are_validated():
         eq.constraint_time = -1.0
 
 
-@pytest.mark.slow
 def test_a_load_drop_yields_and_the_finite_rate_converges_at_first_order():
     """1000 Pa, a layer grown at u_L = 2 m/s, then the load lowered to 500 Pa in 0.01 s: the
     strength falls with the load at once, the stress at the interface lags behind it and the

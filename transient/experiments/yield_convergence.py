@@ -11,7 +11,7 @@ arguments of :class:`~transient.models.locked.LockedLayerPDE`, ``constraint_time
 * :func:`staircase`: a slow staircase through redeposition (1000 Pa, u_L 2 → 0.25 → 0.1 m/s,
   10 s ramps; :func:`~transient.experiments.staircase.run_staircase`);
 * :func:`load_drop`: a layer grown at constant u_L, then the load lowered (1000 → 500 Pa in
-  0.1 s), to steady state.
+  0.01 s), to steady state.
 
 Each returns a :class:`Case` with the settled M_s, steps and whole-run wall time.
 :func:`sudden_startup` records the first milliseconds of a sudden start-up, to compare
@@ -81,7 +81,7 @@ def staircase(*, uL=(2.0, 0.25, 0.1), N: float = 1000.0, ramp: float = 10.0, yie
     return _stairs(list(uL), [N] * len(uL), ramp, yield_time, options, points)
 
 
-def load_drop(*, u_L: float = 2.0, N=(1000.0, 500.0), grow: float = 10.0, drop: float = 0.1,
+def load_drop(*, u_L: float = 2.0, N=(1000.0, 500.0), grow: float = 10.0, drop: float = 0.01,
               yield_time: float = 0.0, options: dict | None = None, points: int = 24) -> Case:
     """Glass at u_L (m/s): a layer grown at the load N[0] (Pa; u_L reached in ``grow`` s, then
     steady), then the load lowered to N[1] in ``drop`` s at constant u_L, to steady state."""
