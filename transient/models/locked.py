@@ -632,6 +632,13 @@ class LockedLayerPDE(ShearModel):
                     self.G0 = self.constraint(t, y)
                     if self._raw_events(K)(t, y)[0] >= 0.0:
                         self.law = LAW_HELD  # it would move the wrong way: the stress only touched the line
+            elif k == 1:
+                # the whole sample shears (yield) or only the seed is left (redeposition):
+                # held exactly there, so that no event of the held set can fire again at once
+                self.law = LAW_HELD
+                y = y.copy()
+                y[-1] = self.mat.M_T * (1.0 - 1e-9) if law0 == LAW_YIELD else self.M_seed
+                self.M_s = float(y[-1])
             elif self.law == LAW_YIELD and self._raw_events(K, LAW_HELD)(t, y)[0] > VIOLATION:
                 self.law = LAW_HELD_OVER  # restoring the line, the stress fell faster by itself
             else:

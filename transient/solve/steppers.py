@@ -387,7 +387,7 @@ class BDFSolver(SolverBase):
         events = problem.events
         # event values at the current step's start; (t, k) of an event inside the last step
         # and the state to restart from at ode.t that the post-step hook asked for
-        ev = {"e": None, "stuck": 0, "pending": None, "restart": None}
+        ev = {"e": None, "stuck": 0, "pending": None, "restart": None, "times": []}
 
         def start(t, y):
             later = kinks[kinks > t + 1e-12 * max(1.0, abs(t))]
@@ -429,9 +429,17 @@ class BDFSolver(SolverBase):
                             problem.set_extra(y_ev[nstate:])
                         ev["pending"] = None
                         self.info["events"] += 1
+                        times = ev["times"]
+                        times.append(t_ev)
+                        if len(times) > 200:
+                            del times[0]
+                            if times[-1] - times[0] < 1e-9 * max(1.0, abs(t_ev)):
+                                raise SolverFailure(f"state events keep firing at t = {t_ev:.6g} s without "
+                                                    "progress (200 within 1e-9 s): " + problem.describe(t_ev, y_ev))
                         first[0] = ode.step_size or first[0]
                         start(t_ev, y_ev)
                         ode = self._ode
+                        stop.check(ode.t) if ode.t < t_end else None
                     if ode.t >= t_end:
                         break
                     if ev["restart"] is not None:
