@@ -3,18 +3,23 @@
 Simulates glass beads (table 2) at rest under a fixed load N (160 and 1000 Pa), packed
 overconsolidated (ν1 = 0.58) or loose (0.49). The lower plate is ramped linearly from rest
 to a final speed u_L (0.25, 1 and 2 m/s) in a ramp time t_r, log-spaced from 1 ms to 10 s,
-and held until the steady criterion holds, under the default rate-independent interface
-law. Each point is one scene (transient.experiments.startup.startup_scene) run by
-run_scene; the settled M_s/M_T, Δ/d, H/d and S/N are tabulated against t_r, and M_s/M_T
-is plotted with the quasi-static state reached from rest (transient.solve.partial, the
-slow-ramp asymptote) drawn as a plateau.
+and held until the steady criterion holds (at most 60 s), under the default rate-independent
+interface law (physics.yield_time = 0). The settled M_s/M_T, Δ/d, H/d and S/N are tabulated
+against t_r and u_L, and M_s/M_T is plotted per (packing, N) with the quasi-static state
+reached from rest (transient.experiments.startup.quasi_static → transient.solve.partial.from_rest,
+the slow-ramp asymptote) as a dashed plateau and the paper's §3.3 values as open markers.
 
-Fast start-ups make the stress at the interface overshoot the yield line while the layer
-grows, and what has yielded stays: the settled layer is thicker than the quasi-static one.
-The exception (a faster ramp yielding less) is printed and discussed in docs/validation.md §6.6.
+Every point is a member of one sweep (transient.experiments.sweep, docs/sweeps.md; its text is
+transient.experiments.startup.map_sweep_text): 2 packings × 2 N × 3 u_L × 9 t_r = 108 members
+of 24 cells. The whole map took 16 min as a whole process on the 2-core machine, shared with
+other jobs (printed at the end of every run); ``--quick`` (overconsolidated, 160 Pa, 1 m/s, 3 ramp
+times) about 1.5 min. Re-running the same command resumes an interrupted map and, once the
+package sources have changed, runs every member again.
 
-Runs in about 15 minutes on 2 cores (24 cells; ``--quick``: overconsolidated, 5 ramp times,
-u_L = 1 m/s, about 2 minutes). Writes outputs/startup_map.csv and outputs/startup_map.png.
+Writes outputs/startup_map.nc (the summary: one value per member, SI, with the quasi-static
+asymptote), the members' run files in outputs/startup_map.d/, outputs/startup_map.csv and
+outputs/startup_map.png (``--plot outputs/startup_map.nc`` redraws both from the summary
+alone). The map and the one exception to "a faster ramp yields more" are in docs/startup.md.
 """
 
 import argparse
@@ -28,101 +33,113 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from transient.experiments.startup import quasi_static, run_point, startup_scene
-from transient.physics.params import material
+from transient.experiments.startup import PACKINGS, ROW_FIELDS, add_quasi_static, map_rows, map_sweep_text
+from transient.experiments.sweep import load_sweep, run_sweep
+from transient.io.summary import open_summary
 
 # parameters -------------------------------------------------------------------------
-RAMPS = [1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0]  # s, ramp time t_r
-U_FINAL = [0.25, 1.0, 2.0]                                  # m/s
+RAMPS = [float(f"{t:.3g}") for t in np.logspace(-3, 1, 9)]  # s, ramp time t_r (half decades)
+U_FINAL = [0.25, 1.0, 2.0]                                  # m/s, final lower-plate speed
 LOADS = [160.0, 1000.0]                                     # Pa
-PACKINGS = ["overconsolidated", "loose"]
+PACKING = ["overconsolidated", "loose"]                     # ν1 = 0.58, 0.49
+SKIP = [(160.0, 2.0)]        # (N, u_L) left out: the yield front reaches the lower plate (docs/startup.md)
 POINTS = 24                                                 # cells in the shear layer
-QUICK = {"RAMPS": [1e-3, 1e-2, 0.1, 1.0, 10.0], "U_FINAL": [1.0], "PACKINGS": ["overconsolidated"]}
-# the paper's quasi-static numbers (§3.3): (N, u_L) -> M_s/M_T
+QUICK = dict(packings=["overconsolidated"], loads=[160.0], u_finals=[1.0], ramps=[1e-3, 10 ** -1.5, 10.0])
+# the paper's quasi-static numbers (§3.3, overconsolidated): (N, u_L) -> M_s/M_T
 PAPER = {(160.0, 0.25): 0.12, (160.0, 1.0): 0.23, (1000.0, 2.0): 0.40}
-FIELDS = ["packing", "N", "u_L", "ramp", "status", "M_s_over_M_T", "Delta_over_d", "H_over_d", "S_over_N",
-          "t_settled", "steps", "wall_s"]
+OKABE_ITO = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9"]
 
 
-def main():
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--quick", action="store_true", help="overconsolidated, 5 ramp times, u_L = 1 m/s")
-    p.add_argument("--out", default="outputs", help="output directory")
-    a = p.parse_args()
-    ramps, speeds, packings = (QUICK["RAMPS"], QUICK["U_FINAL"], QUICK["PACKINGS"]) if a.quick else \
-        (RAMPS, U_FINAL, PACKINGS)
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    mat = material("glass")
-
-    # run: one scene per point ----------------------------------------------------------
-    t0 = time.perf_counter()
-    rows = []
-    for packing in packings:
-        for N in LOADS:
-            for uL in speeds:
-                for tr in ramps:
-                    row = {"packing": packing, "N": N, "u_L": uL, "ramp": tr}
-                    row.update(run_point(startup_scene(packing=packing, N=N, u_L=uL, ramp=tr, points=POINTS)))
-                    rows.append(row)
-                    print(f"{packing:16s} N = {N:6.0f} Pa  u_L = {uL:4.2f} m/s  t_r = {tr:7.3g} s: "
-                          f"M_s/M_T = {row['M_s_over_M_T']:.4f}  S/N = {row['S_over_N']:.4f}  {row['status']}  "
-                          f"({row['steps']} steps, {row['wall_s']:.1f} s)", flush=True)
-    wall = time.perf_counter() - t0
-    qs = {(pk, N, uL): quasi_static(mat, pk, N, uL, points=POINTS) for pk in packings for N in LOADS for uL in speeds}
-
-    # output ----------------------------------------------------------------------------
-    with open(out / "startup_map.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(FIELDS + ["M_s_over_M_T_quasi_static"])
-        for r in rows:
-            w.writerow([r[k] if isinstance(r[k], str) else f"{r[k]:.6g}" for k in FIELDS]
-                       + [f"{qs[(r['packing'], r['N'], r['u_L'])]['M_s_over_M_T']:.6g}"])
-    print(f"{len(rows)} runs in {wall:.0f} s; wrote {out / 'startup_map.csv'}")
-    for (pk, N, uL), q in qs.items():
-        sel = [r for r in rows if (r["packing"], r["N"], r["u_L"]) == (pk, N, uL)]
-        slow = sel[-1]["M_s_over_M_T"]
-        dev = (slow - q["M_s_over_M_T"]) / q["M_s_over_M_T"] if q["M_s_over_M_T"] > 0 else float("nan")
-        ms = [r["M_s_over_M_T"] for r in sel]
-        drops = [(sel[i]["ramp"], sel[i + 1]["ramp"]) for i in range(len(ms) - 1) if ms[i] < ms[i + 1] - 1e-4]
-        print(f"{pk:16s} N = {N:6.0f} Pa u_L = {uL:4.2f} m/s: slowest ramp {slow:.4f}, quasi-static "
-              f"{q['M_s_over_M_T']:.4f} ({dev:+.2%}); faster yields less between t_r = {drops or 'never'}")
-
-    # plot ------------------------------------------------------------------------------
-    fig, axes = plt.subplots(len(packings), len(LOADS), figsize=(4.6 * len(LOADS) + 2.2, 3.6 * len(packings)),
+def plot(rows, path: Path):
+    """M_s/M_T against t_r per (packing, N) panel, one colour per u_L (rows of map_rows)."""
+    packings = [p for p in PACKINGS if any(r["packing"] == p for r in rows)]
+    loads = sorted({r["N"] for r in rows})
+    speeds = sorted({r["u_L"] for r in rows})
+    fig, axes = plt.subplots(len(packings), len(loads), figsize=(3.9 * len(loads) + 2.6, 3.3 * len(packings)),
                              squeeze=False, sharex=True, constrained_layout=True)
+    handles = {}
     for i, pk in enumerate(packings):
-        for j, N in enumerate(LOADS):
+        for j, N in enumerate(loads):
             ax = axes[i, j]
             for c, uL in enumerate(speeds):
                 sel = [r for r in rows if (r["packing"], r["N"], r["u_L"]) == (pk, N, uL)]
-                col = f"C{c}"
-                ax.plot([r["ramp"] for r in sel], [r["M_s_over_M_T"] for r in sel], "o-", c=col,
-                        label=f"transient, $u_L$ = {uL:g} m/s")
-                ax.axhline(qs[(pk, N, uL)]["M_s_over_M_T"], c=col, ls="--", lw=1.2,
-                           label=f"quasi-static, $u_L$ = {uL:g} m/s")
+                if not sel:  # a skipped (N, u_L) pair
+                    continue
+                col = OKABE_ITO[c]
+                t = np.array([r["t_r"] for r in sel])
+                y = np.array([r["M_s_over_M_T"] for r in sel])
+                ok = np.array([r["status"] == "steady" for r in sel], bool)
+                ax.plot(t, np.where(ok, y, np.nan), "o-", c=col, ms=4)
+                ax.plot(t[~ok], y[~ok], "x", c=col, ms=7)
+                ax.axhline(sel[0]["M_s_over_M_T_quasi_static"], c=col, ls="--", lw=1.2)
+                handles[f"$u_L$ = {uL:g} m/s"] = plt.Line2D([], [], c=col, lw=6)
                 if pk == "overconsolidated" and (N, uL) in PAPER:
-                    ax.plot([1.6 * ramps[-1]], [PAPER[(N, uL)]], "s", mfc="none", mec=col, ms=8,
-                            label=f"paper §3.3 (quasi-static), $u_L$ = {uL:g} m/s")
+                    # drawn right of the slowest ramp: the paper's value is the t_r → ∞ limit
+                    ax.plot([2.2 * t.max()], [PAPER[(N, uL)]], "s", mfc="none", mec=col, ms=8, mew=1.5)
             ax.set_xscale("log")
-            ax.set_title(f"{pk}, N = {N:g} Pa", fontsize=10)
+            ax.set_title(f"{pk} ($\\nu_1$ = {PACKINGS[pk]:g}), $N$ = {N:g} Pa", fontsize=10)
             ax.grid(alpha=0.3)
             ax.set_ylim(bottom=0)
             if i == len(packings) - 1:
                 ax.set_xlabel(r"ramp time $t_r$ (s)")
             if j == 0:
                 ax.set_ylabel(r"settled $M_s/M_T$")
-    handles, labels = [], []
-    for ax in axes.ravel():
-        for h, l in zip(*ax.get_legend_handles_labels()):
-            if l not in labels:
-                handles.append(h)
-                labels.append(l)
-    fig.legend(handles, labels, loc="outside right center", fontsize=8)
-    fig.suptitle("glass from rest: settled shear layer against the start-up ramp time (rate-independent limit)",
-                 fontsize=10)
-    fig.savefig(out / "startup_map.png", dpi=110)
-    print(f"wrote {out / 'startup_map.png'}")
+    order = sorted(handles)
+    styles = {"transient, settled": plt.Line2D([], [], c="k", marker="o", ms=4),
+              "quasi-static from rest": plt.Line2D([], [], c="k", ls="--"),
+              "paper §3.3 (quasi-static)": plt.Line2D([], [], ls="none", marker="s", mfc="none", mec="k", ms=8),
+              "not settled (last record)": plt.Line2D([], [], ls="none", marker="x", c="k")}
+    fig.legend([handles[k] for k in order] + list(styles.values()), order + list(styles), loc="outside right center",
+               fontsize=8)
+    fig.suptitle("Glass beads from rest, $u_L$ ramped linearly from 0 in $t_r$: settled shearing mass\n"
+                 "(rate-independent interface law; dashed: quasi-static limit $t_r \\to \\infty$)", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def table(rows, path: Path):
+    """The map as CSV: one row per member (ratios; N in Pa, u_L in m/s, times in s)."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(ROW_FIELDS)
+        for r in rows:
+            w.writerow([r[k] if isinstance(r[k], (str, int)) else f"{r[k]:.6g}" for k in ROW_FIELDS])
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--quick", action="store_true", help="overconsolidated, 160 Pa, 1 m/s, 3 ramp times")
+    p.add_argument("--out", default="outputs", help="output directory")
+    p.add_argument("--workers", type=int, help="local dask workers (default: one per core)")
+    p.add_argument("--scheduler", help="dask scheduler address of an existing cluster")
+    p.add_argument("--plot", metavar="SUMMARY.nc", help="only redraw the figure and the table from this summary")
+    a = p.parse_args()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = "startup_map_quick" if a.quick else "startup_map"
+
+    # set-up and run: one sweep member per point -----------------------------------------
+    if a.plot:
+        ds = open_summary(a.plot)
+    else:
+        t0 = time.perf_counter()
+        axes = QUICK if a.quick else dict(packings=PACKING, loads=LOADS, u_finals=U_FINAL, ramps=RAMPS, skip=SKIP)
+        sw = load_sweep(text=map_sweep_text(points=POINTS, **axes))
+        res = run_sweep(sw, out / f"{name}.nc", workers=a.workers, scheduler=a.scheduler)
+        ds = add_quasi_static(res.path)
+        print(f"{len(sw.members)} members ({res.skipped} from an earlier run), {res.failed} failed: "
+              f"{time.perf_counter() - t0:.0f} s")
+
+    # output ----------------------------------------------------------------------------
+    rows = map_rows(ds)
+    for r in rows:
+        print(f"{r['packing']:16s} N = {r['N']:6g} Pa  u_L = {r['u_L']:4g} m/s  t_r = {r['t_r']:6g} s: "
+              f"M_s/M_T = {r['M_s_over_M_T']:.4f} (quasi-static {r['M_s_over_M_T_quasi_static']:.4f})  "
+              f"Δ/d = {r['Delta_over_d']:.3f}  H/d = {r['H_over_d']:.3f}  S/N = {r['S_over_N']:.4f}  {r['status']}")
+    stem = Path(a.plot).stem if a.plot else name
+    table(rows, out / f"{stem}.csv")
+    plot(rows, out / f"{stem}.png")
+    print(f"wrote {out / (stem + '.csv')}, {out / (stem + '.png')}")
 
 
 if __name__ == "__main__":
