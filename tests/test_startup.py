@@ -50,8 +50,8 @@ def test_b_below_30_ms_a_faster_ramp_yields_less_because_the_front_is_cut_off_wi
     the interface only yields and is then held (M_s never decreases: no redeposition), so the
     settled M_s is the mass yielded while the plate accelerates; yield stops within 5 ms of
     the end of the ramp in both; the yield front's speed grows less than the acceleration
-    (×32 in du_L/dt, measured ×4.1 in the mean dM_s/dt over the ramp), so the mass yielded per
-    m/s gained during the ramp is less than half at 1 ms."""
+    (×32 in du_L/dt), so the mass yielded during the ramp (per m/s gained: the same final
+    u_L) is less than half at 1 ms, and the run-on after the ramp does not make up for it."""
     out = {}
     for ramp in (1e-3, 10 ** -1.5):
         t, Ms = _start_up(ramp)
