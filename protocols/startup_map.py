@@ -11,10 +11,14 @@ the slow-ramp asymptote) as a dashed plateau and the paper's §3.3 values as ope
 
 Every point is a member of one sweep (transient.experiments.sweep, docs/sweeps.md; its text is
 transient.experiments.startup.map_sweep_text): 2 packings × 2 N × 3 u_L × 9 t_r = 108 members
-of 24 cells. The whole map took 16 min as a whole process on the 2-core machine, shared with
-other jobs (printed at the end of every run); ``--quick`` (overconsolidated, 160 Pa, 1 m/s, 3 ramp
-times) about 1.5 min. Re-running the same command resumes an interrupted map and, once the
-package sources have changed, runs every member again.
+of 24 cells (160 Pa, 2 m/s is left out: SKIP). Measured as a whole process on the 2-core
+machine shared with other jobs (load average 8–12): the 45 overconsolidated members in 9 min
+(1–5 s each, plus up to 7 min of compilation when the package sources changed); the loose
+members with fast ramps take 1–5 min each, and after 42 min 56 of the 90 members were done
+(the committed map is that state; the loose 1000 Pa members were not reached).
+``--quick`` (overconsolidated, 160 Pa, 1 m/s, 3 ramp times) takes about 2.5 min. Re-running the
+same command resumes an interrupted map and, once the package sources have changed, runs
+every member again.
 
 Writes outputs/startup_map.nc (the summary: one value per member, SI, with the quasi-static
 asymptote), the members' run files in outputs/startup_map.d/, outputs/startup_map.csv and
@@ -76,6 +80,9 @@ def plot(rows, path: Path):
                 if pk == "overconsolidated" and (N, uL) in PAPER:
                     # drawn right of the slowest ramp: the paper's value is the t_r → ∞ limit
                     ax.plot([2.2 * t.max()], [PAPER[(N, uL)]], "s", mfc="none", mec=col, ms=8, mew=1.5)
+            if not any(r["status"] == "steady" for r in rows if (r["packing"], r["N"]) == (pk, N)):
+                ax.text(0.5, 0.6, "members not run\n(see docs/startup.md)", transform=ax.transAxes, ha="center",
+                        fontsize=9, color="0.3")
             ax.set_xscale("log")
             ax.set_title(f"{pk} ($\\nu_1$ = {PACKINGS[pk]:g}), $N$ = {N:g} Pa", fontsize=10)
             ax.grid(alpha=0.3)
