@@ -19,7 +19,6 @@ GLASS = material("glass")
 K = 24
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("N, u_L", [(160.0, 1.0), (1000.0, 2.0)])
 def test_a_ten_second_ramp_settles_on_the_quasi_static_state_from_rest(N, u_L):
     """Overconsolidated glass, u_L ramped from rest in 10 s: the settled M_s/M_T agrees with the
@@ -43,7 +42,6 @@ def _start_up(ramp):
     return ds.time.values - ds.time.values[0], ds.M_s.values
 
 
-@pytest.mark.slow
 def test_b_below_30_ms_a_faster_ramp_yields_less_because_the_front_is_cut_off_with_the_ramp():
     """160 Pa, 1 m/s, overconsolidated: the 1 ms ramp settles with less M_s than the 31.6 ms one
     (the exception to "faster yields more" in the map). Explained behaviour, asserted:
