@@ -104,3 +104,21 @@ def test_c_bad_map_axes_name_the_parameter():
         map_sweep_text(ramps=[0.0])
     with pytest.raises(ValueError, match="skip"):
         map_sweep_text(loads=[160.0], u_finals=[1.0], skip=[(160.0, 1.0)])
+
+
+@pytest.mark.slow
+def test_a_start_up_that_shears_the_whole_sample_settles():
+    """160 Pa, u_L 0 → 2 m/s in 10 ms: the yield front reaches the lower plate during the ramp
+    (the held set at M_s = M_T has no yield event, which once made the interface switch every
+    4e-10 s without end); the run settles with the whole sample shearing (measured
+    S = 94.08 Pa, 4100 steps)."""
+    from transient.experiments.run import run_scene
+    from transient.experiments.startup import startup_scene
+
+    res = run_scene(startup_scene(packing="overconsolidated", N=160.0, u_L=2.0, ramp=0.01, points=24), None,
+                    progress=False, figure=False)
+    assert res.status == "steady"
+    ds = res.dataset
+    M_T = startup_scene(points=24).material.M_T
+    assert abs(float(ds.M_s[-1]) / M_T - 1) < 1e-8
+    assert res.summary["steps"] < 20000
