@@ -110,8 +110,11 @@ def test_c_bad_map_axes_name_the_parameter():
 def test_a_start_up_that_shears_the_whole_sample_settles():
     """160 Pa, u_L 0 → 2 m/s in 10 ms: the yield front reaches the lower plate during the ramp
     (the held set at M_s = M_T has no yield event, which once made the interface switch every
-    4e-10 s without end); the run settles with the whole sample shearing (measured
-    S = 94.08 Pa, 4100 steps)."""
+    4e-10 s without end). Measured: held at M_T from 9.05 ms, the bottom redeposits from
+    0.338 s as the stress relaxes, and the run settles at M_s = 0.9423 M_T, S = 94.08 Pa, in
+    about 4100 steps."""
+    import json
+
     from transient.experiments.run import run_scene
     from transient.experiments.startup import startup_scene
 
@@ -120,5 +123,9 @@ def test_a_start_up_that_shears_the_whole_sample_settles():
     assert res.status == "steady"
     ds = res.dataset
     M_T = startup_scene(points=24).material.M_T
-    assert abs(float(ds.M_s[-1]) / M_T - 1) < 1e-8
+    assert abs(float(ds.M_layer.max()) / M_T - 1) < 1e-8  # it did shear through
+    events = json.loads(ds.attrs["events"])
+    held_full = [e for e in events if e[1] == "interface held" and abs(e[2] / M_T - 1) < 1e-8]
+    assert len(held_full) == 1 and held_full[0][0] < 0.0101  # once, during the ramp
+    assert 0.9 < float(ds.M_s[-1]) / M_T < 1.0  # then the bottom redeposits as the stress relaxes
     assert res.summary["steps"] < 20000
