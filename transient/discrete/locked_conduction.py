@@ -38,6 +38,7 @@ import numpy as np
 
 from ..physics.closures import f3_s, f4_s, g0_s, transport_s
 from ..physics.compiled import jit
+from .faces import interior_face
 from .layout import ALPHA, DIAM, ETA, EW_B, NU0, RHO, SW_GRADNU, SW_WALLENERGY, TFLOOR
 from .sources import cell_dissipation, dissipation_per_mass
 
@@ -76,10 +77,7 @@ def locked_rates(w, dm, nu, T_top, P, dw, Dl):
     for f in range(1, K):
         a = f - 1
         b = f
-        dy = 0.5 * dm / rho * (1.0 / nu[a] + 1.0 / nu[b])
-        Tfc = 0.5 * (T[a] + T[b])
-        nfc = 0.5 * (nu[a] + nu[b])
-        sT = math.sqrt(Tfc + Tf)
+        dy, Tfc, nfc, sT = interior_face(a, b, dm, rho, nu, T, Tf)
         f2, f3, f4 = transport_s(nfc, eta, P[ALPHA], nu0)
         qq = -rho * d * sT * f3 * (T[a] - T[b]) / dy
         if P[SW_GRADNU] > 0.5:

@@ -47,6 +47,7 @@ import numpy as np
 from ..physics.closures import f1_s, transport_s
 from ..physics.compiled import jit
 from .coulomb import sgn
+from .faces import interior_face
 from .layout import *  # noqa: F401,F403  (the index names are part of this module's interface)
 from .layout import (R_SIGKEY, R_TKEY, R_WALL_BOTTOM, R_WALL_TOP, WK_RES, WK_STATE, WK_TW, WK_UW)
 from .layout import (ALPHA, DIAM, EPS_G, ETA, GRAV, H_TARGET, MODE_VOLUME, N_LAST, NDIAG, NSCAL, NU0, R_COMP,
@@ -110,10 +111,7 @@ def face_fluxes(u, T, nu, dm, Ub, Ut, sig_top, sig_bottom, P, D):
     for f in range(1, K):
         a = f - 1
         b = f
-        dy = 0.5 * dm / rho * (1.0 / nu[a] + 1.0 / nu[b])
-        Tfc = 0.5 * (T[a] + T[b])
-        nfc = 0.5 * (nu[a] + nu[b])
-        sT = math.sqrt(Tfc + Tf)
+        dy, Tfc, nfc, sT = interior_face(a, b, dm, rho, nu, T, Tf)
         gm = (u[a] - u[b]) / dy
         gam[f] = gm
         f2, f3, f4 = transport_s(nfc, eta, alpha, nu0)
