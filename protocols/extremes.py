@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import time
 from pathlib import Path
 
@@ -93,7 +94,10 @@ def main(argv=None):
         w = csv.DictWriter(fh, fieldnames=list(COLUMNS))
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in COLUMNS})
+            row = {k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in COLUMNS}
+            # the run file relative to the output directory's parent: the table names no machine's paths
+            row["file"] = os.path.relpath(row["file"], a.out.parent) if row.get("file") else row.get("file")
+            w.writerow(row)
     tmp.replace(path)
     n_ok = sum(r["outcome"] == "settled" for r in rows)
     print(f"{n_ok}/{len(rows)} settled; wrote {path}")

@@ -11,14 +11,12 @@ the slow-ramp asymptote) as a dashed plateau and the paper's §3.3 values as ope
 
 Every point is a member of one sweep (transient.experiments.sweep, docs/sweeps.md; its text is
 transient.experiments.startup.map_sweep_text): 2 packings × 2 N × 3 u_L × 9 t_r = 108 members
-of 24 cells (160 Pa, 2 m/s is left out: SKIP). Measured as a whole process on the 2-core
-machine shared with other jobs (load average 8–12): the 45 overconsolidated members in 9 min
-(1–5 s each, plus up to 7 min of compilation when the package sources changed); the loose
-members with fast ramps take 1–5 min each, and after 42 min 56 of the 90 members were done
-(the committed map is that state; the loose 1000 Pa members were not reached).
-``--quick`` (overconsolidated, 160 Pa, 1 m/s, 3 ramp times) takes about 2.5 min. Re-running the
-same command resumes an interrupted map and, once the package sources have changed, runs
-every member again.
+of 24 cells, all of which settle. Measured as a whole process on the 2-core machine with one
+worker (``--workers 1``) while other jobs ran: 28 min for the 108 members, compilation
+included (0.3–2 s for an overconsolidated member or a slow ramp, 24–99 s for a loose packing
+with a fast ramp). ``--quick`` (overconsolidated, 160 Pa, 1 m/s, 3 ramp times) takes 12 s once
+compiled. Re-running the same command resumes an interrupted map and, once the
+package sources have changed, runs every member again.
 
 Writes outputs/startup_map.nc (the summary: one value per member, SI, with the quasi-static
 asymptote), the members' run files in outputs/startup_map.d/, outputs/startup_map.csv and
@@ -46,7 +44,7 @@ RAMPS = [float(f"{t:.3g}") for t in np.logspace(-3, 1, 9)]  # s, ramp time t_r (
 U_FINAL = [0.25, 1.0, 2.0]                                  # m/s, final lower-plate speed
 LOADS = [160.0, 1000.0]                                     # Pa
 PACKING = ["overconsolidated", "loose"]                     # ν1 = 0.58, 0.49
-SKIP = [(160.0, 2.0)]        # (N, u_L) left out: the yield front reaches the lower plate (docs/startup.md)
+SKIP = []                   # (N, u_L) pairs to leave out (none: every pair settles)
 POINTS = 24                                                 # cells in the shear layer
 QUICK = dict(packings=["overconsolidated"], loads=[160.0], u_finals=[1.0], ramps=[1e-3, 10 ** -1.5, 10.0])
 # the paper's quasi-static numbers (§3.3, overconsolidated): (N, u_L) -> M_s/M_T

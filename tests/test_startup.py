@@ -33,6 +33,25 @@ def test_a_ten_second_ramp_settles_on_the_quasi_static_state_from_rest(N, u_L):
     assert qs["M_s_over_M_T"] == pytest.approx(paper, rel=0.05)
 
 
+def test_a_slow_ramps_approach_the_quasi_static_state_at_first_order_in_one_over_t_r():
+    """Overconsolidated glass, 160 Pa, 2 m/s, where the 10 s ramp alone is still +1.4 % above
+    the quasi-static state: the excess over it falls as 1/t_r (between the 3.16 s and 10 s
+    ramps by √10 = 3.16; measured 3.20, and 3.08–3.36 over all eleven (packing, N, u_L) of
+    the map that yield), so the first-order extrapolation t_r → ∞ of the two lands on the
+    quasi-static value (measured −0.027 %; within 0.22 % for every pair of the map)."""
+    qs = quasi_static(GLASS, "overconsolidated", 160.0, 2.0, points=K)["M_s_over_M_T"]
+    m = {}
+    for ramp in (10 ** 0.5, 10.0):
+        row = run_point(startup_scene(packing="overconsolidated", N=160.0, u_L=2.0, ramp=ramp, points=K))
+        assert row["status"] == "steady"
+        m[ramp] = row["M_s_over_M_T"]
+    a, b = m[10 ** 0.5], m[10.0]
+    assert b > qs * 1.01                                  # not yet within 1 % at 10 s
+    assert 2.6 < (a - qs) / (b - qs) < 3.8                # first order in 1/t_r
+    limit = b - (a - b) / (10 ** 0.5 - 1)
+    assert limit == pytest.approx(qs, rel=1e-3)
+
+
 def _start_up(ramp):
     sc = startup_scene(packing="overconsolidated", N=160.0, u_L=1.0, ramp=ramp, points=K,
                        sets=["output.interval=5e-4"])

@@ -284,7 +284,7 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
     steps the Coulomb smoothing needs would only see its round-off. So there
     J = ∂F/∂y at fixed Ṁ_s (the same tiny steps) + r ⊗ ∇Ṁ_s, with ∇Ṁ_s by central
     differences at a relative 1e-4 over the seven unknowns it depends on (u and ln T of
-    the three lowest cells, M_s)."""
+    the three lowest cells, M_s), the u steps capped at ε_slip/5."""
     n = 2 * K + 1
     f0 = np.empty(n)
     f1 = np.empty(n)
@@ -329,6 +329,11 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
             if c < 3:
                 j = K - 1 - c
                 h = 1e-4 * max(abs(y[j]), us)
+                if P[op.EPS_U] > 0.0:
+                    # within the smoothed interface friction, which turns over a slip of
+                    # ε_slip: a wider secant (1e-4 m/s at u_L = 1 m/s) had the wrong sign in a
+                    # redepositing loose layer, and Newton failed at every step above 1e-4 s
+                    h = min(h, 0.2 * P[op.EPS_U])
             elif c < 6:
                 j = 2 * K - 1 - (c - 3)
                 h = 1e-4
