@@ -131,7 +131,8 @@ def test_a_start_up_that_shears_the_whole_sample_settles():
     (the held set at M_s = M_T has no yield event, which once made the interface switch every
     4e-10 s without end). Measured: held at M_T from 9.05 ms, the bottom redeposits from
     0.338 s as the stress relaxes, and the run settles at M_s = 0.9423 M_T, S = 94.08 Pa, in
-    about 4100 steps."""
+    537 steps (4100 before the interface Jacobian's velocity steps were capped at ε_slip/5;
+    the bound below catches that)."""
     import json
 
     from transient.experiments.run import run_scene
@@ -147,4 +148,4 @@ def test_a_start_up_that_shears_the_whole_sample_settles():
     held_full = [e for e in events if e[1] == "interface held" and abs(e[2] / M_T - 1) < 1e-8]
     assert len(held_full) == 1 and held_full[0][0] < 0.0101  # once, during the ramp
     assert 0.9 < float(ds.M_s[-1]) / M_T < 1.0  # then the bottom redeposits as the stress relaxes
-    assert res.summary["steps"] < 20000
+    assert res.summary["steps"] < 2000  # 537; 4100 with the uncapped Jacobian steps
