@@ -98,3 +98,31 @@ def test_the_interface_grows_slower_than_momentum_diffuses():
     early = (g.t >= 2e-5 - 1e-12) & (g.t <= 2e-4 + 1e-12)
     x = g.exponent()[early]
     assert np.all((x > 0.2) & (x < 0.3))
+
+
+@pytest.mark.slow
+def test_a_seed_yielding_into_a_loose_packing_under_1e4_pa_settles_on_the_limit():
+    """Glass, loose (ν1 = 0.50) under 1e4 Pa, u_L ramped to 1 m/s in 2 s, 12 cells: under the
+    default law the seed layer's rates carry a round-off of ~1e-5 of the Newton tolerance,
+    and scipy's BDF, which rejects a Newton solve whose correction stops shrinking however
+    small it is, halved the step without end at the onset of yield (t ≈ 0.02 s). With
+    CVODE's convergence test for such solves (transient/solve/steppers.py) the run settles
+    (measured 66 s, 5490 steps; at 24 cells 208 s, M_s = 0.726046 M_T, which is the
+    first-order extrapolation of t_i = 1e-5 and 1e-6 s, 0.72589 and 0.72603, to 2e-5). The
+    wall limit makes the old stall a failure rather than a hang. The finite rate at
+    t_i = 1e-5 s lags behind the limit by O(t_i): less yielded, within 5e-4 M_T."""
+    from transient.experiments.extremes import CASES, case_scene
+    from transient.experiments.run import run_scene
+    from transient.io.scene import load_scene
+
+    case = next(c for c in CASES if "loose (nu = 0.50)" in c.name)
+    text = case_scene(case, 12).text.replace("[physics]\nyield_time = 1e-05\n", "")
+    out = {}
+    for ti in (0.0, 1e-5):
+        sc = load_scene(text=text, sets=[f"physics.yield_time={ti!r}", "run.wall_limit=600.0",
+                                         "output.profiles=false", "output.budgets=false"])
+        res = run_scene(sc, None, progress=False, figure=False)
+        assert res.status == "steady"
+        out[ti] = float(res.dataset.M_s[-1]) / sc.material.M_T
+    assert 0.0 < out[0.0] - out[1e-5] < 5e-4
+    assert out[0.0] == pytest.approx(0.72706, abs=2e-4)

@@ -107,12 +107,12 @@ CASES = [
          N=[[0.0, 160.0], [4.0, 160.0], [4.0, 1600.0]], u=[[0.0, 0.0], [2.0, 1.0]], quick=True),
     Case("locked: N /10 (1000 -> 100 Pa)", prep="overconsolidated",
          N=[[0.0, 1000.0], [4.0, 1000.0], [4.0, 100.0]], u=[[0.0, 0.0], [2.0, 1.0]]),
-    # Under the default rate-independent limit this case makes no progress past the onset of
-    # yield (t = 0.0214 s after 1655 steps in 60 s: Newton fails at nearly every step while
-    # the interface enters the compacting loose packing); the finite-rate law converges at
-    # first order (t_i = 1e-4, 1e-5, 1e-6 s: M_s = 0.72450, 0.72589, 0.72603 M_T, 722,
-    # 2019, 6228 steps), so the case runs at t_i = 1e-5 s, 2e-4 of the limit
-    # (docs/numerics.md §11, README "Known limitations").
+    # Under the default rate-independent limit this case settles at M_s = 0.726046 M_T, the
+    # first-order extrapolation of the finite rates (t_i = 1e-4, 1e-5, 1e-6 s: 0.72450,
+    # 0.72589, 0.72603 M_T), but takes 208 s (14,467 steps: Newton fails by nonlinearity while
+    # the layer grows out of the seed), above the cap; so the suite runs it at t_i = 1e-5 s,
+    # 2e-4 of the limit, in 2.5 s, and tests/test_yield_limit.py runs the limit on 12 cells
+    # (docs/numerics.md §11.1, README "Known limitations").
     Case("locked: loose (nu = 0.50) under 1e4 Pa", prep="loose", nu1=0.50, N=1e4,
          u=[[0.0, 0.0], [2.0, 1.0]], phys={"yield_time": 1e-5}),
 ]

@@ -55,7 +55,30 @@ __all__ = ["BDFSolver", "RadauSolver", "CVODESolver", "SolverFailure", "Unsuppor
 # failed the error test. Hence, per step() call: Newton failures = non-converged solves,
 # rejected steps = (converged − 1 if accepted else converged) + (non-converged − jac calls).
 # If scipy renames the function, the counts are reported as −1 (unknown).
-_NEWTON = {"converged": 0, "failed": 0}
+_NEWTON = {"converged": 0, "failed": 0, "floor": 0}
+
+
+def _bdf_noise_floor(res, fun, t_new, y_predict, c, psi, LU, solve_lu, scale, tol):
+    """A BDF Newton solve that scipy gave up on because the correction stopped shrinking
+    (rate ≥ 1), taken as converged when that correction is already below the Newton
+    tolerance ``tol`` (in the error-weighted norm, 1e-3 at rtol 1e-6): the iterate is then
+    as good as the rates' round-off allows. This is CVODE's test, which scales the
+    correction by min(1, rate) and so accepts a small correction whatever the rate; scipy's
+    ``rate/(1 − rate)·‖dy‖ < tol`` never does for rate ≥ 1. Without it a layer whose rates carry
+    a round-off of ~1e-5 of the tolerance per step (a seed layer yielding into a loose
+    packing under 1e4 Pa, whose Jacobian reaches 4e10 s⁻¹) failed every other Newton solve
+    at any step size, and the step collapsed to 1e-9 s."""
+    converged, n_iter, y, d = res
+    if converged:
+        return res
+    f = fun(t_new, y)
+    if not np.all(np.isfinite(f)):
+        return res
+    dy = solve_lu(LU, c * f - psi - d)
+    if np.linalg.norm(dy / scale) / dy.size ** 0.5 <= tol:
+        _NEWTON["floor"] += 1
+        return True, n_iter + 1, y + dy, d + dy
+    return res
 
 
 def _wrap_newton(module, name):
@@ -65,6 +88,8 @@ def _wrap_newton(module, name):
 
     def counting(*args, **kwargs):
         res = inner(*args, **kwargs)
+        if name == "solve_bdf_system":
+            res = _bdf_noise_floor(res, *args, **kwargs)
         _NEWTON["converged" if res[0] else "failed"] += 1
         return res
 
