@@ -56,6 +56,9 @@ __all__ = ["BDFSolver", "RadauSolver", "CVODESolver", "SolverFailure", "Unsuppor
 # rejected steps = (converged − 1 if accepted else converged) + (non-converged − jac calls).
 # If scipy renames the function, the counts are reported as −1 (unknown).
 _NEWTON = {"converged": 0, "failed": 0, "floor": 0}
+# the last right-hand side the BDF solver evaluated: (t, y, finite), so that a Newton solve
+# that stopped on non-finite rates is not evaluated again (and not counted twice)
+_LAST_RATES = {"t": None, "y": None, "finite": True}
 
 
 def _bdf_noise_floor(res, fun, t_new, y_predict, c, psi, LU, solve_lu, scale, tol):
@@ -69,8 +72,9 @@ def _bdf_noise_floor(res, fun, t_new, y_predict, c, psi, LU, solve_lu, scale, to
     packing under 1e4 Pa, whose Jacobian reaches 4e10 s⁻¹) failed every other Newton solve
     at any step size, and the step collapsed to 1e-9 s."""
     converged, n_iter, y, d = res
-    if converged:
-        return res
+    last = _LAST_RATES
+    if converged or (not last["finite"] and last["t"] == t_new and np.array_equal(last["y"], y)):
+        return res  # the iteration stopped on rates that were not finite: nothing to accept
     f = fun(t_new, y)
     if not np.all(np.isfinite(f)):
         return res
@@ -400,8 +404,11 @@ class BDFSolver(SolverBase):
         def fun(t, y):
             info["nfev"] += 1
             out = fun_p(t, y)
-            if not np.isfinite(out[0]):  # the PDE marks a failed evaluation with NaN rates
+            finite = bool(np.isfinite(out[0]))
+            if not finite:  # the PDE marks a failed evaluation with NaN rates
                 info["failed_evaluations"] += 1
+                _LAST_RATES["y"] = y.copy()
+            _LAST_RATES["t"], _LAST_RATES["finite"] = t, finite
             return out
 
         n_extra = problem.n_extra
