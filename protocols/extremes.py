@@ -38,11 +38,13 @@ The table (stdout and ``outputs/extremes.csv``): case, outcome, cells, steps, re
 steps, Newton failures, Jacobians, LU factorisations, failed evaluations, restarts, run
 time, S and H with the steady solver's values, the budget residuals, and the message.
 
-Run time: ~2 min on 2 cores when every case settles (measured 6.1 min whole process on a
-machine loaded by other sessions, 90 s of it the capped loose locked case; ``--quick``: a
-subset in ~30 s).
+Run time: ~2 min on 2 cores (measured 101 s whole process with another job on the machine;
+``--quick``: a subset in ~30 s). The loose locked case runs at t_i = 1e-5 s; under the default
+limit it settles too but takes 208 s (``--only loose --set physics.yield_time=0 --cap 600``,
+docs/numerics.md §11.1).
 
-Usage: ``python protocols/extremes.py [--quick] [--cap S] [--cells K] [--out DIR] [--only TEXT]``
+Usage: ``python protocols/extremes.py [--quick] [--cap S] [--cells K] [--out DIR] [--only TEXT]
+[--set SECTION.NAME=VALUE ...]``
 """
 
 from __future__ import annotations
@@ -53,7 +55,8 @@ import os
 import time
 from pathlib import Path
 
-from transient.experiments.extremes import CAP, CASES, CELLS, COLUMNS, LOCKED_CELLS, RTOL, run_case
+from transient.experiments.extremes import CAP, CASES, CELLS, COLUMNS, LOCKED_CELLS, RTOL, case_scene, run_case
+from transient.physics.params import ParameterError
 
 OUT = Path(__file__).resolve().parents[1] / "outputs"
 
@@ -66,9 +69,16 @@ def main(argv=None):
     ap.add_argument("--cells", type=int, default=None, help=f"cells (default {CELLS}, {LOCKED_CELLS} locked)")
     ap.add_argument("--only", default=None, help="run only the cases whose name contains this text")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.NAME=VALUE",
+                    help="override a scene entry in every case run (repeatable); the table is then "
+                         "written to extremes_set.csv, e.g. --only loose --set physics.yield_time=0 --cap 600")
     a = ap.parse_args(argv)
     if a.cap <= 0:
         ap.error(f"--cap = {a.cap} s is outside the allowed range > 0")
+    try:
+        case_scene(CASES[0], 8, a.set)  # a bad --set stops here, before anything runs
+    except ParameterError as e:
+        ap.error(str(e))
     a.out.mkdir(parents=True, exist_ok=True)
     # warm-up: numba compilation is reported apart, not charged to the first case
     w0 = time.perf_counter()
@@ -80,7 +90,7 @@ def main(argv=None):
     for c in CASES:
         if (a.quick and not c.quick) or (a.only and a.only not in c.name):
             continue
-        o = run_case(c, a.cells, a.cap, a.out)
+        o = run_case(c, a.cells, a.cap, a.out, sets=a.set)
         rows.append(o)
         print(f"{o['case']:40s} {o['outcome']:12s} K={o['K']:3d} steps={o['steps']:5d} "
               f"rej={o['rejected_steps']:4d} newton_fail={o['newton_failures']:4d} njev={o['njev']:4d} "
@@ -88,7 +98,7 @@ def main(argv=None):
               f"S={o['S']:.8g} Pa (rel {o['rel_S']:.1e}) H rel {o['rel_H']:.1e} "
               f"budgets {o['budget_P']:.1e}/{o['budget_E']:.1e}"
               + (f"\n{'':42s}{o['message']}" if o["message"] else ""), flush=True)
-    path = a.out / "extremes.csv"
+    path = a.out / ("extremes_set.csv" if a.set else "extremes.csv")
     tmp = path.with_name(path.name + ".part")
     with open(tmp, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(COLUMNS))

@@ -99,3 +99,19 @@ def test_newton_counters_see_the_rejected_attempts_of_a_step():
     rejected, failed = first_call(0.5)
     assert rejected >= 2  # the first call with a step of 1e-8 below: no retry, no Newton failure
     assert first_call(1e-8) == (0, 0)
+
+
+def test_a_bad_override_of_the_protocol_names_it_and_runs_nothing(tmp_path):
+    """``protocols/extremes.py --set`` is checked before any case runs: a bad entry exits 2
+    with a one-line error naming it, and no output directory is made."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "protocols" / "extremes.py"
+    out = tmp_path / "x"
+    r = subprocess.run([sys.executable, str(script), "--set", "bogus.x=1", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "bogus" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()

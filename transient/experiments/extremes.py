@@ -128,8 +128,9 @@ def _toml(v) -> str:
     return "[" + ", ".join(_toml(x) for x in v) + "]"
 
 
-def case_scene(c: Case, K: int):
-    """The scene of a case (TOML text through transient.scene, so it is validated as a user's)."""
+def case_scene(c: Case, K: int, sets=()):
+    """The scene of a case (TOML text through transient.scene, so it is validated as a user's);
+    ``sets``: scene overrides ("section.name=value") applied on top of the case."""
     from ..physics.params import material
 
     mat = dict(c.mat)
@@ -152,6 +153,8 @@ def case_scene(c: Case, K: int):
     sc = load_scene(text="\n".join(lines) + "\n")
     if c.T0 < 0:
         sc = load_scene(text=sc.text, sets=[f"initial.T={sc.physics.T_floor!r}"])
+    if sets:
+        sc = load_scene(text=sc.text, sets=list(sets))
     return sc
 
 
@@ -173,12 +176,13 @@ def budget_residuals(last) -> tuple[float, float]:
     return res_P, res_E
 
 
-def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = Path("outputs")) -> dict:
-    """Run one case to steady state (or failure / cap) and compare it with the steady solver.
+def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = Path("outputs"), sets=()) -> dict:
+    """Run one case to steady state (or failure / cap) and compare it with the steady solver;
+    ``sets``: scene overrides for the case (``case_scene``).
 
     Returns a row of the table; the run's netCDF file is ``out/extremes/<slug>.nc``."""
     K = K or c.K or (LOCKED_CELLS if c.prep != "none" else CELLS)
-    sc = case_scene(c, K)
+    sc = case_scene(c, K, sets)
     path = Path(out) / "extremes" / f"{c.slug}.nc"
     w0 = time.perf_counter()
     res = _run_capped(sc, path, cap)
