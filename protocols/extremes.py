@@ -40,7 +40,7 @@ time, S and H with the steady solver's values, the budget residuals, and the mes
 
 Run time: ~2 min on 2 cores (measured 101 s whole process with another job on the machine;
 ``--quick``: a subset in ~30 s). The loose locked case runs at t_i = 1e-5 s; under the default
-limit it settles too but takes 208 s (``--only loose --set physics.yield_time=0 --cap 600``,
+limit it settles too but takes about 200 s (``--only loose --set physics.yield_time=0 --cap 600``,
 docs/numerics.md §11.1).
 
 Usage: ``python protocols/extremes.py [--quick] [--cap S] [--cells K] [--out DIR] [--only TEXT]

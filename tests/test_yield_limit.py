@@ -107,7 +107,7 @@ def test_a_seed_yielding_into_a_loose_packing_under_1e4_pa_settles_on_the_limit(
     and scipy's BDF, which rejects a Newton solve whose correction stops shrinking however
     small it is, halved the step without end at the onset of yield (t ≈ 0.02 s). With
     CVODE's convergence test for such solves (transient/solve/steppers.py) the run settles
-    (measured 66 s, 5490 steps; at 24 cells 208 s, M_s = 0.726046 M_T, which is the
+    (measured 66 s, 5490 steps; at 24 cells about 200 s, M_s = 0.726046 M_T, which is the
     first-order extrapolation of t_i = 1e-5 and 1e-6 s, 0.72589 and 0.72603, to 2e-5). The
     wall limit makes the old stall a failure rather than a hang. The finite rate at
     t_i = 1e-5 s lags behind the limit by O(t_i): less yielded, within 5e-4 M_T."""

@@ -109,7 +109,7 @@ CASES = [
          N=[[0.0, 1000.0], [4.0, 1000.0], [4.0, 100.0]], u=[[0.0, 0.0], [2.0, 1.0]]),
     # Under the default rate-independent limit this case settles at M_s = 0.726046 M_T, the
     # first-order extrapolation of the finite rates (t_i = 1e-4, 1e-5, 1e-6 s: 0.72450,
-    # 0.72589, 0.72603 M_T), but takes 208 s (14,467 steps: Newton fails by nonlinearity while
+    # 0.72589, 0.72603 M_T), but takes about 200 s (14,467 steps: Newton fails by nonlinearity while
     # the layer grows out of the seed), above the cap; so the suite runs it at t_i = 1e-5 s,
     # 2e-4 of the limit, in 2.5 s, and tests/test_yield_limit.py runs the limit on 12 cells
     # (docs/numerics.md §11.1, README "Known limitations").
