@@ -54,8 +54,10 @@ __all__ = ["BDFSolver", "RadauSolver", "CVODESolver", "SolverFailure", "Unsuppor
 # jac call follows) or rejects the step, and a converged one whose step is not accepted
 # failed the error test. Hence, per step() call: Newton failures = non-converged solves,
 # rejected steps = (converged − 1 if accepted else converged) + (non-converged − jac calls).
-# If scipy renames the function, the counts are reported as −1 (unknown).
-_NEWTON = {"converged": 0, "failed": 0, "floor": 0}
+# If scipy renames the function, the counts are reported as −1 (unknown). The same wrapper
+# of the BDF solve applies CVODE's convergence test to a solve scipy gave up on
+# (``_bdf_noise_floor``); a solve it accepts counts as converged.
+_NEWTON = {"converged": 0, "failed": 0}
 # the last right-hand side the BDF solver evaluated: (t, y, finite), so that a Newton solve
 # that stopped on non-finite rates is not evaluated again (and not counted twice)
 _LAST_RATES = {"t": None, "y": None, "finite": True}
@@ -79,8 +81,7 @@ def _bdf_noise_floor(res, fun, t_new, y_predict, c, psi, LU, solve_lu, scale, to
     if not np.all(np.isfinite(f)):
         return res
     dy = solve_lu(LU, c * f - psi - d)
-    if np.linalg.norm(dy / scale) / dy.size ** 0.5 <= tol:
-        _NEWTON["floor"] += 1
+    if np.sqrt(np.mean((dy / scale) ** 2)) <= tol:  # scipy's error-weighted RMS norm
         return True, n_iter + 1, y + dy, d + dy
     return res
 
