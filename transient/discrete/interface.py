@@ -22,11 +22,20 @@ from .walls import NWALL, W_NU, W_TAU, wall_solve
 
 @jit
 def bottom_wall(u1, u2, w1, w2, dm, K, N, Ub, P, res):
+    """Stress −τ at the lower wall (Pa) and the solids fraction there; see
+    :func:`bottom_wall_T`. Returns (S_b, ν_w, ok)."""
+    Sb, nuw, Tw, ok = bottom_wall_T(u1, u2, w1, w2, dm, K, N, Ub, P, res)
+    return Sb, nuw, ok
+
+
+@jit
+def bottom_wall_T(u1, u2, w1, w2, dm, K, N, Ub, P, res):
     """Stress −τ at the lower wall (Pa) and the solids fraction there, exactly as
     :func:`transient.discrete.operator.evaluate` computes them (load mode), from the lowest
     cell (u1 in m/s, w1 = ln T1) and the one above it (u2, w2), the cell mass dm (kg/m²) of
     a layer of K cells under the load N (Pa), and the lower wall's speed Ub (m/s); ``res``:
-    a work array of the wall solve (length NWALL). Returns (S_b, ν_w, ok)."""
+    a work array of the wall solve (length NWALL). Returns (S_b, ν_w, T_w, ok), T_w in m²/s²
+    (the temperature of a conducting interface, where the heated strength is evaluated)."""
     g = P[GRAV]
     rho = P[RHO]
     T1 = math.exp(w1)
@@ -44,7 +53,7 @@ def bottom_wall(u1, u2, w1, w2, dm, K, N, Ub, P, res):
     guess = np.empty(3)
     guess[0], guess[1], guess[2] = u1, 0.0, nu1
     uw, Tw, ok = wall_solve(False, Ub, N + g * K * dm, c1, c2, y1, y2, P, res, guess)
-    return -res[W_TAU], res[W_NU], ok
+    return -res[W_TAU], res[W_NU], Tw, ok
 
 
 def new_wall_work() -> np.ndarray:

@@ -20,7 +20,13 @@ SOURCES_2ND = 28
 # conductance H_l (kg/m³) of a conducting locked layer below the lower wall: its energy
 # condition is then a downward flux H_l T_w √(T_w + T_floor) (docs/model.md §13); 0: the wall
 COND_B = 29
-NPARAM = 30
+# a conducting locked layer on its own conduction grid below the lower wall (docs/numerics.md
+# §15, transient models only): LK_ON = 1 makes the lower wall's energy condition the flux its
+# top face draws at T_w, q = √(T_w + T_floor) (LK_K (LK_C0 T_w + LK_S) − LK_A4 T_w), exactly
+# :func:`transient.discrete.locked_conduction.locked_rates`' face 0 (k = ρ_p d f3(ν_0), LK_C0 and
+# LK_S = c1 T_0 + c2 T_1 its one-sided quadratic, LK_A4 = ρ_p d f4(ν_0) ∂ν/∂y); 0: unused
+LK_ON, LK_K, LK_C0, LK_S, LK_A4 = 30, 31, 32, 33, 34
+NPARAM = 35
 
 # rows of the diagnostics array D (shape (NDIAG, max(K+1, NSCAL)))
 R_NU, R_T, R_TAU, R_Q, R_HEAT, R_DISS, R_COMP, R_PC, R_NF, R_Y, R_GAMMA, R_SCAL, R_TAUF = range(13)

@@ -39,7 +39,8 @@ import numpy as np
 from ..physics.closures import f3_s, f4_s, g0_s, transport_s
 from ..physics.compiled import jit
 from .faces import interior_face
-from .layout import ALPHA, DIAM, ETA, EW_B, NU0, RHO, SW_GRADNU, SW_WALLENERGY, TFLOOR
+from .layout import (ALPHA, DIAM, ETA, EW_B, LK_A4, LK_C0, LK_K, LK_ON, LK_S, NU0, RHO, SW_GRADNU, SW_WALLENERGY,
+                     TFLOOR)
 from .sources import cell_dissipation, dissipation_per_mass
 
 SQ3PI = math.sqrt(3.0) * math.pi
@@ -173,3 +174,74 @@ def steady_locked_profile(M_l: float, K: int, nu, T_top: float, P, w0=None):
         raise RuntimeError("the steady locked-layer profile did not converge")
     Tw = locked_rates(w, dm, nu, T_top, P, fp, Dl)
     return w, Tw, Dl
+
+
+@jit
+def set_interface_face(P, dm, nu_a, nu_b, T_a, T_b):
+    """Write the top face of a locked conduction grid (cells of mass dm kg/m², the two top
+    cells at ν_a, ν_b and T_a, T_b m²/s²) into the LK_* slots of the shear layer's parameter
+    vector P, so that its lower wall solve draws the flux :func:`locked_rates` computes at
+    face 0 for T_top = T_w: T and the PT flux continuous (docs/numerics.md §15). Returns True
+    if any slot changed (the operator's cached lower-wall solve is then stale)."""
+    rho = P[RHO]
+    d = P[DIAM]
+    eta = P[ETA]
+    nu0 = P[NU0]
+    y1 = 0.5 * dm / (rho * nu_a)
+    y2 = y1 + 0.5 * dm / rho * (1.0 / nu_a + 1.0 / nu_b)
+    c0, c1, c2 = _one_sided(y1, y2)
+    k = rho * d * f3_s(nu_a, eta, nu0)
+    S = c1 * T_a + c2 * T_b
+    a4 = rho * d * f4_s(nu_a, eta, nu0) * (nu_a - nu_b) / (y2 - y1) if P[SW_GRADNU] > 0.5 else 0.0
+    changed = not (P[LK_ON] == 1.0 and P[LK_K] == k and P[LK_C0] == c0 and P[LK_S] == S and P[LK_A4] == a4)
+    P[LK_ON] = 1.0
+    P[LK_K] = k
+    P[LK_C0] = c0
+    P[LK_S] = S
+    P[LK_A4] = a4
+    return changed
+
+
+@jit
+def add_locked_remap(T, dm, Mdot, T_above, dw):
+    """Add to dw = d(ln T)/dt (1/s) of the K_l locked cells (T in m²/s², mass dm kg/m² each) the
+    remap of cells that stretch with the locked mass M_l = M_T − M_s while the interface moves
+    at Mdot = dM_s/dt (kg m⁻² s⁻¹). Face i (i = 0 the interface) sits at m = M_s + i M_l/K_l,
+    so the material crosses it upward at ṁ_i = Mdot (1 − i/K_l) (0 at the plate); the crossing
+    mass carries its upwind T (T_above, the shear layer's bottom cell, where material is
+    redeposited through face 0). With δ dT_i/dt = ṁ_{i+1}(T̂_{i+1} − T_i) − ṁ_i(T̂_i − T_i),
+    the form of :func:`transient.discrete.operator.add_remap`, the energy (3/2) ṁ_0 T̂_0 that
+    leaves through face 0 is exactly what the shear layer gains (docs/numerics.md §13, §15)."""
+    K = T.size
+    for i in range(K):
+        mt = Mdot * (K - i) / K
+        mb = Mdot * (K - i - 1) / K
+        if mt > 0.0:
+            Tt = T[i]
+        else:
+            Tt = T[i - 1] if i > 0 else T_above
+        Tb = T[i + 1] if (mb > 0.0 and i < K - 1) else T[i]
+        dw[i] += (mb * (Tb - T[i]) - mt * (Tt - T[i])) / dm / T[i]
+
+
+@jit
+def locked_cell_nu(Ms, MT, bnu, dmb, out):
+    """Solids fraction of each of the K_l = out.size locked cells between the interface
+    m = Ms and the plate m = MT (kg/m²): the volume mean over the locked bins (ν of bin b in
+    ``bnu``, each of mass dmb), ν_i = δ / Σ_b (overlap_b / ν_b), so the cells hold the locked
+    layer's height exactly."""
+    K = out.size
+    nb = bnu.size
+    dm = (MT - Ms) / K
+    for i in range(K):
+        m0 = Ms + i * dm
+        m1 = m0 + dm
+        b0 = min(max(int(math.floor(m0 / dmb)), 0), nb - 1)
+        b1 = min(max(int(math.ceil(m1 / dmb)), b0 + 1), nb)
+        vol = 0.0
+        for b in range(b0, b1):
+            lo = max(m0, b * dmb)
+            hi = min(m1, (b + 1) * dmb)
+            if hi > lo:
+                vol += (hi - lo) / bnu[b]
+        out[i] = dm / vol if vol > 0.0 else bnu[b0]

@@ -29,7 +29,8 @@ import numpy as np
 from ..physics.closures import f2_s, f3_s, f4_s, g0_s
 from ..physics.compiled import jit
 from .coulomb import sgn, sgn_wall
-from .layout import (ALPHA, COND_B, DIAM, EPS_G, EPS_U, ETA, EW_B, EW_T, NU0, PHIP_B, PHIP_T, RHO, SINPHI,
+from .layout import (ALPHA, COND_B, DIAM, EPS_G, EPS_U, ETA, EW_B, EW_T, LK_A4, LK_C0, LK_K, LK_ON, LK_S, NU0,
+                     PHIP_B, PHIP_T, RHO, SINPHI,
                      SW_GRADNU, SW_SLIP, SW_WALLENERGY, TAND_B, TAND_T, TFLOOR)
 from .normal_stress import frictional_stress, solve_nu_warm
 
@@ -88,7 +89,12 @@ def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out, lin):
     q = -rho * d * sT * f3_s(nuw, eta, nu0) * GT
     if P[SW_GRADNU] > 0.5:
         q -= rho * d * Tw * sT * f4_s(nuw, eta, nu0) * Gn
-    if P[SW_WALLENERGY] > 0.5 and not top and P[COND_B] > 0.0:
+    if not top and P[LK_ON] > 0.5:
+        # the top face of a locked layer's conduction grid (docs/numerics.md §15): T and the
+        # PT flux continuous, the flux that grid's face draws at T_w in the place of D − W
+        Dw = -sT * (P[LK_K] * (P[LK_C0] * Tw + P[LK_S]) - P[LK_A4] * Tw)
+        Ww = 0.0
+    elif P[SW_WALLENERGY] > 0.5 and not top and P[COND_B] > 0.0:
         # a conducting locked layer below (docs/model.md §13): T and the PT flux continuous,
         # the flux the layer draws, H_l T_w^{3/2}, in the place of the wall's net sink D − W
         Dw = P[COND_B] * Tw * sT

@@ -91,7 +91,8 @@ def time_attrs() -> dict:
 
 INDEX_COORDS = {"cell": "cell index from the upper plate down",
                 "face": "face index, 0 = upper wall, K = lower wall",
-                "bin": "locked-layer bin index from the upper plate down"}
+                "bin": "locked-layer bin index from the upper plate down",
+                "locked_cell": "conduction cell index of a conducting locked layer from the interface down"}
 
 
 def _index_coord(n: int, long_name: str) -> tuple:
@@ -106,7 +107,7 @@ def cf_dataset(ds, attrs: dict | None = None, *, title: str = TITLE):
     - ``time``, if present, must be in seconds since the start of the run (floats, strictly
       increasing); it gets
       :func:`time_attrs` (CF units against the 1970 epoch, ``standard_name = "time"``);
-    - ``cell``, ``face`` and ``bin`` (indices) become int32 vertical index coordinates;
+    - ``cell``, ``face``, ``bin`` and ``locked_cell`` (indices) become int32 vertical index coordinates;
     - a variable named as in :data:`~transient.models.variables.VARIABLES` gets that
       catalogue's ``units``, ``long_name`` (and ``standard_name``) where it has none;
     - data variables are transposed to CF's dimension order (other dimensions, then time,

@@ -22,8 +22,10 @@
                  source_rule = "fourth-order" | "second-order" (cell integrals of the PT sources)
                  interface_energy = "wall" | "conducting" ("wall"): the PT energy reaching a
                  locked layer's surface is lost to a wall, or conducted into the locked layer
-                 (docs/model.md §13; steady analysis only so far: a transient run over a
-                 locked layer refuses "conducting")
+                 (docs/model.md §13: it then carries a temperature of its own, continuous
+                 with the shear layer, and yields under σ_yy − p_c(ν, T));
+                 conduction_cells = K_l, cells of that locked layer's conduction grid
+                 (integer 4 … 512, 32; docs/numerics.md §15)
                  vertical_inertia = true|false (false): the vertical momentum balance in time
                  (compaction and dilation waves; load mode, complete shearing; atol_u then
                  also applies to v, and atol_lnT, as a relative tolerance, to p_c + N_f)

@@ -64,13 +64,16 @@ import numpy as np
 from pde import CartesianGrid
 
 from ..discrete import operator as op
-from ..discrete.interface import bottom_wall
+from ..discrete.interface import bottom_wall, bottom_wall_T
 from ..discrete.jacobian import du_step
-from ..discrete.layout import Diagnostics, cell_nu, nu_at_bottom_wall, set_mass_rate, stress_at_bottom
+from ..discrete.layout import (R_SCAL, R_WALL_BOTTOM, S_TWB, WK_STATE, Diagnostics, cell_nu, nu_at_bottom_wall,
+                              set_mass_rate, stress_at_bottom)
+from ..discrete.locked_conduction import (L_E, L_Q, L_T, add_locked_remap, locked_cell_nu, locked_rates,
+                                          new_locked_diag, set_interface_face)
 from ..discrete.normal_stress import frictional_stress
 from ..discrete.parameters import param_vector
 from ..discrete.walls import NWALL
-from ..physics.closures import f2
+from ..physics.closures import f1_s, f2
 from ..physics.compiled import jit
 from ..physics.history import History
 from ..physics.params import Material, ParameterError
@@ -129,9 +132,55 @@ def _strength(Ms, sig, bnu, bkind, dmb, lawp):
 
 
 @jit
-def _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res):
+def _bin_strength_heated(nu, sig, T, kind, lawp, P):
+    """Yield stress (Pa) of one locked bin at ν under σ = sig (Pa) carrying the granular
+    temperature T (m²/s²): its frictional contacts carry σ_f = σ − p_c(ν, T), and the
+    strength law applies to them, σ_f max(μ_y(ν, σ_f), sin φ); 0 once σ_f ≤ 0 (docs/model.md
+    §13.4; :func:`transient.physics.locked_heat.heated_yield_stress`)."""
+    sf = sig - P[op.RHO] * f1_s(nu, P[op.ETA], P[op.NU0]) * T
+    if not sf > 0.0:
+        return 0.0
+    return sf * max(mu_yield_L(nu, sf, kind, lawp), lawp[L_SINPHI])
+
+
+@jit
+def _strength_heated(Ms, sig, T, bnu, bkind, dmb, lawp, P):
+    """S_y (Pa) of a conducting interface at m = Ms under σ_b = sig at the interface
+    temperature T (m²/s²): the heated strength of the two nearest bins, interpolated linearly
+    as in ``_strength`` (to which it reduces at T = 0)."""
+    nb = bnu.size
+    x = Ms / dmb - 0.5
+    i0 = min(max(int(math.floor(x)), 0), nb - 1)
+    i1 = min(i0 + 1, nb - 1)
+    fr = min(max(x - i0, 0.0), 1.0)
+    s0 = _bin_strength_heated(bnu[i0], sig, T, bkind[i0], lawp, P)
+    s1 = _bin_strength_heated(bnu[i1], sig, T, bkind[i1], lawp, P)
+    return (1.0 - fr) * s0 + fr * s1
+
+
+@jit
+def _strength_scale(Sy, sig, Kl, lawp):
+    """The strength by which the yield events and the finite-rate law are normalised (Pa):
+    S_y itself at a wall-like interface; at a conducting one, whose heated strength may
+    vanish, not below 1e-3 σ_b sin φ."""
+    if Kl == 0:
+        return Sy
+    return max(Sy, 1e-3 * sig * lawp[L_SINPHI])
+
+
+@jit
+def _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1):
     """The active interface condition, zero on it (Pa): S_b − S_y on the yield line,
-    S_b − S_c at a redeposition point; from the two cells next to the interface."""
+    S_b − S_c at a redeposition point; from the two cells next to the interface. A conducting
+    interface (lk = [K_l, M_T, ν_0, ν_1] of the locked grid, K_l > 0; wl0, wl1 = ln T of its
+    two top cells): the lower wall solve draws the locked grid's flux, and S_y is the heated
+    strength at the interface temperature T_w."""
+    if lk[0] > 0.5:
+        set_interface_face(P, (lk[1] - Ms) / lk[0], lk[2], lk[3], math.exp(wl0), math.exp(wl1))
+        Sb, nuw, Tw, ok = bottom_wall_T(u1, u2, w1, w2, Ms / K, K, N, Ub, P, res)
+        if law == LAW_YIELD:
+            return Sb - _strength_heated(Ms, N + P[op.GRAV] * Ms, Tw, bnu, bkind, dmb, lawp, P)
+        return Sb - frictional_stress(nuw, P) * P[op.SINPHI]
     Sb, nuw, ok = bottom_wall(u1, u2, w1, w2, Ms / K, K, N, Ub, P, res)
     if law == LAW_YIELD:
         return Sb - _strength(Ms, N + P[op.GRAV] * Ms, bnu, bkind, dmb, lawp)
@@ -139,7 +188,7 @@ def _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res):
 
 
 @jit
-def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bnu, bkind, dmb, lawp):
+def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bnu, bkind, dmb, lawp, lk, wl, dwl):
     r"""dM_s/dt (kg m⁻² s⁻¹) that keeps the active interface condition G = 0 (``_gap``).
     Along the evolution dG/dt = a + b Ṁ_s, with
 
@@ -159,26 +208,37 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     perturbation a relative 1e-5 of the scale of the quantity it moves. Returns
     (Ṁ_s, −a/b): the second is the speed that keeps G where it is, free of the G/τ_G
     correction (whose 1/τ_G amplifies any error of the state: the events use it). Both are
-    NaN if b ≥ 0: moving the interface would then raise the excess it should remove."""
+    NaN if b ≥ 0: moving the interface would then raise the excess it should remove.
+
+    A conducting interface (lk[0] = K_l > 0, ``_gap``): G depends also on ln T of the locked
+    grid's two top cells (``wl``, rates ``dwl``), which the directions of a and b move too
+    (b: with the locked cells' remap, ``add_locked_remap``)."""
     K = u.size
     dm = Ms / K
     res = np.empty(NWALL)
     u1, u2, w1, w2 = u[K - 1], u[K - 2], w[K - 1], w[K - 2]
+    cond = lk[0] > 0.5
+    wl0 = wl[0] if cond else 0.0
+    wl1 = wl[1] if cond else 0.0
+    dl0 = dwl[0] if cond else 0.0
+    dl1 = dwl[1] if cond else 0.0
     su = _FD_REL * max(abs(Ub), abs(u1), abs(u2), 1e-6)
     sw = _FD_REL
     sN = _FD_REL * N
     sM = _FD_REL * Ms
-    G = _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res) - G0
+    G = _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1) - G0
     # a: along the frozen-interface evolution
     r = max(abs(du[K - 1]) / su, abs(du[K - 2]) / su, abs(dw[K - 1]) / sw, abs(dw[K - 2]) / sw,
             abs(Ndot) / sN, abs(Ubdot) / su)
+    if cond:
+        r = max(r, abs(dl0) / sw, abs(dl1) / sw)
     a = 0.0
     if r > 0.0:
         h = 1.0 / r
         gp = _gap(law, u1 + h * du[K - 1], u2 + h * du[K - 2], w1 + h * dw[K - 1], w2 + h * dw[K - 2], Ms, K,
-                  N + h * Ndot, Ub + h * Ubdot, P, bnu, bkind, dmb, lawp, res)
+                  N + h * Ndot, Ub + h * Ubdot, P, bnu, bkind, dmb, lawp, res, lk, wl0 + h * dl0, wl1 + h * dl1)
         gm = _gap(law, u1 - h * du[K - 1], u2 - h * du[K - 2], w1 - h * dw[K - 1], w2 - h * dw[K - 2], Ms, K,
-                  N - h * Ndot, Ub - h * Ubdot, P, bnu, bkind, dmb, lawp, res)
+                  N - h * Ndot, Ub - h * Ubdot, P, bnu, bkind, dmb, lawp, res, lk, wl0 - h * dl0, wl1 - h * dl1)
         a = (gp - gm) / (2.0 * h)
     # b: along the interface motion (the remap of the law's sign, per unit Ṁ_s)
     T = np.exp(w)
@@ -187,11 +247,19 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     sgn = 1.0 if law == LAW_YIELD else -1.0
     op.add_remap(u, T, dm, sgn, Ub, Tin, Ru, Rw)
     r = max(1.0 / sM, abs(Ru[K - 1]) / su, abs(Ru[K - 2]) / su, abs(Rw[K - 1]) / sw, abs(Rw[K - 2]) / sw)
+    rl0 = 0.0
+    rl1 = 0.0
+    if cond:
+        Kl = wl.size
+        Rl = np.zeros(Kl)
+        add_locked_remap(np.exp(wl), (lk[1] - Ms) / Kl, sgn, T[K - 1], Rl)
+        rl0, rl1 = Rl[0], Rl[1]
+        r = max(r, abs(rl0) / sw, abs(rl1) / sw)
     h = 1.0 / r
     gp = _gap(law, u1 + h * Ru[K - 1], u2 + h * Ru[K - 2], w1 + h * Rw[K - 1], w2 + h * Rw[K - 2], Ms + h * sgn,
-              K, N, Ub, P, bnu, bkind, dmb, lawp, res)
+              K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0 + h * rl0, wl1 + h * rl1)
     gm = _gap(law, u1 - h * Ru[K - 1], u2 - h * Ru[K - 2], w1 - h * Rw[K - 1], w2 - h * Rw[K - 2], Ms - h * sgn,
-              K, N, Ub, P, bnu, bkind, dmb, lawp, res)
+              K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0 - h * rl0, wl1 - h * rl1)
     b = sgn * (gp - gm) / (2.0 * h)  # ∂G/∂Ṁ_s per unit (signed) Ṁ_s
     if not b < 0.0:
         return math.nan, math.nan, G, b
@@ -199,19 +267,49 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
 
 
 @jit
-def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, out, D, evs):
-    """Rates of [u, ln T, M_s] of the shear layer under the interface law ``law`` (LAW_*);
-    ``ti`` (s): the rate constant t_i of the finite-rate law, or τ_G of the limit's
-    constraint (``_limit_rate``); ``evs`` (2) receives the law's event values (see
-    ``LockedLayerPDE.event_functions``). Returns False where the operator failed."""
+def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk, lnu,
+                 Dl, Mfix, out, D, evs):
+    """Rates of [u, ln T, M_s, ln T_locked] of the shear layer (and of a conducting locked
+    layer) under the interface law ``law`` (LAW_*); ``ti`` (s): the rate constant t_i of the
+    finite-rate law, or τ_G of the limit's constraint (``_limit_rate``); ``evs`` (2) receives
+    the law's event values (see ``LockedLayerPDE.event_functions``). Returns False where the
+    operator failed.
+
+    Kl: cells of the locked layer's conduction grid (0: a wall-like interface, y has 2K + 1
+    entries and none of the locked part runs); Pl its parameter vector (the lower plate's
+    e_w); lk (4), lnu (K_l), Dl: work arrays (the interface face, the cells' ν, the grid's
+    diagnostics). Mfix: NaN, or an interface speed (kg m⁻² s⁻¹) to impose instead of the law
+    (the Jacobian of a moving set at fixed Ṁ_s)."""
     Ms = y[2 * K]
     dm = Ms / K
     u = y[:K]
     w = y[K:2 * K]
+    dml = 0.0
+    if Kl > 0:
+        # the conducting interface: the locked grid stretches with M_l = M_T − M_s; its top face
+        # is the shear layer's lower energy condition, and yielding material enters the layer
+        # with the locked top cell's T
+        wl = y[2 * K + 1:2 * K + 1 + Kl]
+        dml = (MT - Ms) / Kl
+        locked_cell_nu(Ms, MT, bnu, dmb, lnu)
+        lk[0], lk[1], lk[2], lk[3] = Kl, MT, lnu[0], lnu[1]
+        if set_interface_face(P, dml, lnu[0], lnu[1], math.exp(wl[0]), math.exp(wl[1])):
+            D[R_WALL_BOTTOM, WK_STATE] = 0.0  # the cached lower-wall solve had another locked face
+        Tin = math.exp(wl[0])
     ok = op.evaluate(u, w, dm, N, Ndot, Ub, 0.0, P, out[:K], out[K:2 * K], D)
     Sb = stress_at_bottom(D, K)
     sig = N + P[op.GRAV] * Ms
-    Sy = _strength(Ms, sig, bnu, bkind, dmb, lawp)
+    if Kl > 0:
+        Tw = D[R_SCAL, S_TWB]
+        Sy = _strength_heated(Ms, sig, Tw, bnu, bkind, dmb, lawp, P)
+        # conduction in the locked cells under the interface at T_w (the remap is added below)
+        locked_rates(wl, dml, lnu, Tw, Pl, out[2 * K + 1:2 * K + 1 + Kl], Dl)
+        wl_rates = out[2 * K + 1:2 * K + 1 + Kl]
+    else:
+        Sy = _strength(Ms, sig, bnu, bkind, dmb, lawp)
+        wl = y[2 * K + 1:2 * K + 1]
+        wl_rates = wl
+    Sn = _strength_scale(Sy, sig, Kl, lawp)
     # the bottom of the layer can no longer shear once the stress it carries is below the
     # sliding friction of its own material, N_f(ν_b) sin φ: the exact Coulomb law would then
     # need a reversed shear rate there. A stress test, not a shear-rate test: the smoothed
@@ -222,9 +320,11 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
     rate = 0.0
     evs[0] = -1.0
     evs[1] = -1.0
-    if law == LAW_RATE:
+    if Mfix == Mfix:
+        rate = Mfix
+    elif law == LAW_RATE:
         if Sb > Sy and not full:
-            rate += MT / ti * (Sb - Sy) / Sy
+            rate += MT / ti * (Sb - Sy) / Sn
         if Sb < Sc and Sc > 0.0:
             rate -= MT / ti * (Sc - Sb) / Sc * (Ms - Mseed) / Ms
     elif law == LAW_HELD_OVER:
@@ -232,18 +332,18 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
         # events: it stops falling (the yield set's natural speed turns positive: yield
         # again and restore the constraint); it is back within VIOLATION of the line
         r_y, nat_y, dG_y, b_y = _limit_rate(LAW_YIELD, u, w, out[:K], out[K:2 * K], Ms, N, Ndot, Ub, Ubdot, Tin, ti,
-                                            0.0, P, bnu, bkind, dmb, lawp)
+                                            0.0, P, bnu, bkind, dmb, lawp, lk, wl, wl_rates)
         evs[0] = nat_y / MT if math.isfinite(nat_y) else -1.0
-        evs[1] = VIOLATION - (Sb - Sy) / Sy
+        evs[1] = VIOLATION - (Sb - Sy) / Sn
     elif law == LAW_HELD:
         # events: the stress reaches the yield line; it falls below the sliding friction
         if not full:
-            evs[0] = (Sb - Sy) / Sy
+            evs[0] = (Sb - Sy) / Sn
         if Ms > Mseed * (1.0 + 1e-9) and Sc > 0.0:
             evs[1] = (Sc - Sb) / Sc
     else:
         rate, natural, dG, _b = _limit_rate(law, u, w, out[:K], out[K:2 * K], Ms, N, Ndot, Ub, Ubdot, Tin, ti, G0, P,
-                                        bnu, bkind, dmb, lawp)
+                                            bnu, bkind, dmb, lawp, lk, wl, wl_rates)
         if not math.isfinite(rate):
             ok = False
         # the speed the events watch: the natural one while the constraint holds. While a
@@ -251,7 +351,7 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
         # interface moves only the way of its set and is not held until the constraint is
         # met: the stress may fall back by itself (then it waits), but a stress beyond the
         # strength is never left standing
-        scale = Sy if law == LAW_YIELD else Sc
+        scale = Sn if law == LAW_YIELD else Sc
         v = natural
         if abs(dG) > VIOLATION * scale and math.isfinite(rate):
             if law == LAW_YIELD:
@@ -272,11 +372,14 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
     if rate != 0.0 and math.isfinite(rate):
         T = np.exp(w)
         op.add_remap(u, T, dm, rate, Ub, Tin, out[:K], out[K:2 * K])
+        if Kl > 0:
+            add_locked_remap(np.exp(wl), dml, rate, T[K - 1], out[2 * K + 1:2 * K + 1 + Kl])
     return ok
 
 
 @jit
-def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, D, uscale):
+def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk, lnu, Dl,
+                    D, uscale):
     """Dense Jacobian of ``_layer_rates`` by forward differences (steps as in
     :func:`transient.discrete.jacobian.du_step`). Under a moving set of the limit the rates
     are F = F_op(y) + r(y) Ṁ_s(y), with r the remap per unit Ṁ_s (and 1 in the M_s row), and
@@ -284,12 +387,16 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
     steps the Coulomb smoothing needs would only see its round-off. So there
     J = ∂F/∂y at fixed Ṁ_s (the same tiny steps) + r ⊗ ∇Ṁ_s, with ∇Ṁ_s by central
     differences at a relative 1e-4 over the seven unknowns it depends on (u and ln T of
-    the three lowest cells, M_s), the u steps capped at ε_slip/5."""
-    n = 2 * K + 1
+    the three lowest cells, M_s), the u steps capped at ε_slip/5. A conducting interface
+    (K_l > 0) adds the K_l columns ln T_locked (steps 1e-8), evaluated at fixed Ṁ_s through
+    ``_layer_rates(..., Mfix)``, and ln T of the two top locked cells to ∇Ṁ_s."""
+    n = 2 * K + 1 + Kl
     f0 = np.empty(n)
     f1 = np.empty(n)
     evs = np.empty(2)
-    _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, f0, D, evs)
+    nan = math.nan
+    _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk, lnu, Dl,
+                 nan, f0, D, evs)
     moving = law == LAW_YIELD or law == LAW_REDEPOSIT
     Md0 = f0[2 * K]
     J = np.zeros((n, n))
@@ -300,11 +407,17 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
             h = du_step(y[:K], j, uscale, y[2 * K] / K, nub[j], P)
         elif j < 2 * K:
             h = 1e-8 * max(abs(y[j]), 1.0)
-        else:
+        elif j == 2 * K:
             h = 1e-7 * y[j]
+        else:
+            h = 1e-8 * max(abs(y[j]), 1.0)
         yp[j] = y[j] + h
         hh = yp[j] - y[j]
-        if moving:
+        if moving and Kl > 0:
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk,
+                         lnu, Dl, Md0 if math.isfinite(Md0) else 0.0, f1, D, evs)
+            f1[2 * K] = Md0
+        elif moving:
             # the operator and the remap at the fixed interface speed Ṁ_s(y)
             Ms = yp[2 * K]
             op.evaluate(yp[:K], yp[K:2 * K], Ms / K, N, Ndot, Ub, 0.0, P, f1[:K], f1[K:2 * K], D)
@@ -312,7 +425,8 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
                 op.add_remap(yp[:K], np.exp(yp[K:2 * K]), Ms / K, Md0, Ub, Tin, f1[:K], f1[K:2 * K])
             f1[2 * K] = Md0
         else:
-            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk,
+                         lnu, Dl, nan, f1, D, evs)
         for i in range(n):
             J[i, j] = (f1[i] - f0[i]) / hh
         yp[j] = y[j]
@@ -320,12 +434,19 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
         # r: the rates per unit Ṁ_s (the remap of the law's sign) and 1 in the M_s row
         sgn = 1.0 if law == LAW_YIELD else -1.0
         r = np.zeros(n)
-        op.add_remap(y[:K], np.exp(y[K:2 * K]), y[2 * K] / K, sgn, Ub, Tin, r[:K], r[K:2 * K])
+        if Kl > 0:
+            wl = y[2 * K + 1:]
+            op.add_remap(y[:K], np.exp(y[K:2 * K]), y[2 * K] / K, sgn, Ub, math.exp(wl[0]), r[:K], r[K:2 * K])
+            add_locked_remap(np.exp(wl), (MT - y[2 * K]) / Kl, sgn, math.exp(y[2 * K - 1]), r[2 * K + 1:])
+            for i in range(2 * K + 1, n):
+                r[i] *= sgn
+        else:
+            op.add_remap(y[:K], np.exp(y[K:2 * K]), y[2 * K] / K, sgn, Ub, Tin, r[:K], r[K:2 * K])
         for i in range(2 * K):
             r[i] *= sgn
         r[2 * K] = 1.0
         us = max(abs(Ub), abs(y[K - 1]), 1e-3)
-        for c in range(7):
+        for c in range(9 if Kl > 0 else 7):
             if c < 3:
                 j = K - 1 - c
                 h = 1e-4 * max(abs(y[j]), us)
@@ -337,14 +458,19 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
             elif c < 6:
                 j = 2 * K - 1 - (c - 3)
                 h = 1e-4
-            else:
+            elif c == 6:
                 j = 2 * K
                 h = 1e-4 * y[j]
+            else:
+                j = 2 * K + 1 + (c - 7)  # the two top locked cells (conducting interface)
+                h = 1e-4
             yp[j] = y[j] + h
-            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk,
+                         lnu, Dl, nan, f1, D, evs)
             Mp = f1[2 * K]
             yp[j] = y[j] - h
-            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, f1, D, evs)
+            _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk,
+                         lnu, Dl, nan, f1, D, evs)
             yp[j] = y[j]
             dM = (Mp - f1[2 * K]) / (2.0 * h)
             if math.isfinite(dM):
@@ -425,7 +551,7 @@ class LockedLayerPDE(ShearModel):
 
     def __init__(self, mat: Material, physics: Physics, *, u_L: History, N: History, locked: LockedLayer,
                  M_s0: float | None = None, T_in: float = 1e-8, constraint_time: float = TAU_G,
-                 event_margin: float = EVENT_MARGIN):
+                 event_margin: float = EVENT_MARGIN, T_locked0: float | None = None):
         """
         Args:
             mat: material parameters (SI)
@@ -434,7 +560,10 @@ class LockedLayerPDE(ShearModel):
             u_L, N: driving histories (m/s, Pa)
             locked: the locked material (its densities and states per bin)
             M_s0: initial mass of the shear layer, kg/m² (default the seed)
-            T_in: granular temperature of material entering the layer on yield, m²/s²
+            T_in: granular temperature of material entering the layer on yield, m²/s² (a wall-like
+                interface; a conducting one brings in the locked top cell's T)
+            T_locked0: initial granular temperature of the locked layer (m²/s², > 0; default
+                T_in), with ``physics.interface_energy = "conducting"``
             constraint_time: τ_G (s, > 0; default ``TAU_G`` = 1e-4 s), the relaxation time of
                 what the discretisation leaves of the rate-independent limit's constraint
                 (``_limit_rate``); unused by the finite-rate law. Exposed to show the
@@ -446,13 +575,21 @@ class LockedLayerPDE(ShearModel):
                 to show its effect, docs/numerics.md §11.1–11.2).
         """
         super().__init__(mat, physics, u_L, N, "load")
-        if physics.interface_energy != "wall":
-            # docs/model.md §13: the locked layer's own temperature is derived and its
-            # conduction operator tested (transient.discrete.locked_conduction), but it is not
-            # yet coupled into this model's unknowns and interface law
-            raise ParameterError(f"parameter 'physics.interface_energy' = {physics.interface_energy!r} is not "
-                                 "available in the transient locked-layer model yet (allowed: 'wall'); "
-                                 "see docs/model.md §13 and protocols/locked_heating.py")
+        #: cells K_l of the locked layer's conduction grid (docs/numerics.md §15): 0 with a
+        #: wall-like interface (no extra unknowns), ``physics.conduction_cells`` with a
+        #: conducting one (the unknowns ln T of the locked cells follow M_s in y)
+        self.Kl = int(physics.conduction_cells) if physics.interface_energy == "conducting" else 0
+        if self.Kl:
+            self.extra_names = ("M_s",) + tuple(f"lnT_locked_{i}" for i in range(self.Kl))
+        self.P_plate = param_vector(mat, physics, bottom="plate")  # the locked grid's lower plate
+        self._lk = np.zeros(4)
+        self._lnu = np.zeros(self.Kl)
+        self._Dl = new_locked_diag(max(self.Kl, 2))
+        T_l0 = float(T_in) if T_locked0 is None else float(T_locked0)
+        if not (math.isfinite(T_l0) and T_l0 > 0):
+            raise ParameterError(f"parameter 'T_locked0' = {T_locked0!r} m2 s-2 is outside the allowed range > 0")
+        #: ln T (m²/s²) of the locked cells, from the interface down (empty at a wall)
+        self.lnT_locked = np.full(self.Kl, math.log(T_l0))
         self.locked = locked
         self.M = mat.M_T  # the whole sample; the layer is M_s
         self.M_seed = physics.seed * mat.M_T
@@ -509,13 +646,25 @@ class LockedLayerPDE(ShearModel):
         return CartesianGrid([[0.0, 1.0]], [points], periodic=False)
 
     def get_extra(self) -> np.ndarray:
+        """[M_s] (kg/m²), then ln T of the locked cells with a conducting interface."""
+        if self.Kl:
+            return np.concatenate([[self.M_s], self.lnT_locked])
         return np.array([self.M_s])
 
     def set_extra(self, values) -> None:
         self.M_s = float(values[0])
+        if self.Kl:
+            self.lnT_locked = np.array(values[1:1 + self.Kl], float)
 
     def extra_atol(self) -> np.ndarray:
+        """1e-8 M_T for M_s; 1e-6 for ln T of the locked cells (the default ``run.atol_lnT``)."""
+        if self.Kl:
+            return np.concatenate([[1e-8 * self.mat.M_T], np.full(self.Kl, 1e-6)])
         return np.array([1e-8 * self.mat.M_T])
+
+    def _split(self, y: np.ndarray) -> int:
+        """K, the shear layer's cells, of a flattened state y = [u, ln T, M_s, ln T_locked]."""
+        return (y.size - 1 - self.Kl) // 2
 
     def begin_interval(self, t0: float, t1: float) -> None:
         """The stepper's stretch without kinks ends at t1 (s): there the driving is taken
@@ -529,23 +678,36 @@ class LockedLayerPDE(ShearModel):
         return (self.N(t, left), self.N.slope(t, left), self.u_L(t, left), self.u_L.slope(t, left), self.P,
                 self.mat.M_T, self.M_seed,
                 self.law if law is None else law, self.yield_time if self.law == LAW_RATE else self.tau_G,
-                self.G0 if G0 is None else G0, self.T_in, nu, kind, self.locked.dmb, self.lawp)
+                self.G0 if G0 is None else G0, self.T_in, nu, kind, self.locked.dmb, self.lawp,
+                self.Kl, self.P_plate, self._lk, self._lnu, self._Dl)
 
     # rates --------------------------------------------------------------------------
     def evaluate(self, data: np.ndarray, t: float, extra=None, context=None) -> Evaluation:
-        """Rates and diagnostics; ``extra`` = [M_s] (kg/m², default the current one),
-        ``context`` = (ν, kind, law, G0) of the bins, the interface law and its constraint
-        offset as the right-hand side saw them at t (for stored states of the past, see
-        :meth:`LockedLayer.as_of` and :meth:`law_as_of`). The rate of M_s is ``diag.M_s_dot``."""
+        """Rates and diagnostics; ``extra`` = [M_s] (kg/m², default the current one; with a
+        conducting interface followed by ln T of the locked cells), ``context`` = (ν, kind,
+        law, G0) of the bins, the interface law and its constraint offset as the right-hand
+        side saw them at t (for stored states of the past, see :meth:`LockedLayer.as_of` and
+        :meth:`law_as_of`). The rate of M_s is ``diag.M_s_dot``."""
+        return self._evaluate_full(data, t, extra, context)[0]
+
+    def _evaluate_full(self, data: np.ndarray, t: float, extra=None, context=None):
+        """(Evaluation, rates of the extra unknowns, locked-grid diagnostics Dl (rows L_*),
+        the locked cells' ν) of :meth:`evaluate`."""
         K = data.shape[1]
-        M_s = self.M_s if extra is None else float(np.atleast_1d(extra)[0])
-        y = np.concatenate([np.ravel(data), [M_s]])
-        out = np.empty(2 * K + 1)
+        if extra is None:
+            ex = self.get_extra()
+        else:
+            ex = np.atleast_1d(np.asarray(extra, float))
+            if ex.size < 1 + self.Kl:  # only M_s given: the current locked temperatures
+                ex = np.concatenate([ex[:1], self.lnT_locked])
+        y = np.concatenate([np.ravel(data), ex[:1 + self.Kl]])
+        out = np.empty(2 * K + 1 + self.Kl)
         D = op.new_diag(K)
         bins, law, G0 = (None, None, None) if context is None else \
             (context[:2], context[2] if len(context) > 2 else None, context[3] if len(context) > 3 else None)
-        ok = _layer_rates(y, K, *self._args(t, bins, law, G0), out, D, np.empty(2))
-        return Evaluation(out[:2 * K].reshape(2, K), Diagnostics(D, K), bool(ok))
+        ok = _layer_rates(y, K, *self._args(t, bins, law, G0), math.nan, out, D, np.empty(2))
+        return (Evaluation(out[:2 * K].reshape(2, K), Diagnostics(D, K), bool(ok)), out[2 * K:].copy(),
+                self._Dl.copy(), self._lnu.copy())
 
     def ode_functions(self, K: int):
         """(fun, jac) of y = [u, ln T, M_s] for the implicit steppers (dense Jacobian), under
@@ -556,11 +718,11 @@ class LockedLayerPDE(ShearModel):
         uscale = max(float(np.max(np.abs(self.u_L.v))), 1e-3)
 
         def fun(t, y):
-            out = np.empty(2 * K + 1)
-            if not y[2 * K] > 0:
+            out = np.empty(2 * K + 1 + self.Kl)
+            if not (y[2 * K] > 0 and (self.Kl == 0 or y[2 * K] < self.mat.M_T)):
                 out[:] = np.nan
                 return out
-            if not _layer_rates(np.ascontiguousarray(y), K, *self._args(t), out, D, evs):
+            if not _layer_rates(np.ascontiguousarray(y), K, *self._args(t), math.nan, out, D, evs):
                 out[:] = np.nan
             return out
 
@@ -572,12 +734,12 @@ class LockedLayerPDE(ShearModel):
     # the rate-independent limit: events between its sets ----------------------------
     def _raw_events(self, K: int, law: int | None = None):
         D = op.new_diag(K)
-        out = np.empty(2 * K + 1)
+        out = np.empty(2 * K + 1 + self.Kl)
 
         def ev(t, y):
             evs = np.empty(2)
-            if not (y[2 * K] > 0 and _layer_rates(np.ascontiguousarray(y), K, *self._args(t, law=law), out, D,
-                                                  evs)):
+            if not (y[2 * K] > 0 and _layer_rates(np.ascontiguousarray(y), K, *self._args(t, law=law), math.nan, out,
+                                                  D, evs)):
                 return np.full(2, -1.0)  # an unevaluable trial state is no event
             return evs
 
@@ -617,7 +779,7 @@ class LockedLayerPDE(ShearModel):
         jumps), so y is returned unchanged."""
         if self.law == LAW_RATE:
             return y
-        K = (y.size - 1) // 2
+        K = self._split(y)
         law0 = self.law
         if k is None:
             e = self.event_functions(K)(t, y)
@@ -642,8 +804,8 @@ class LockedLayerPDE(ShearModel):
                 # held exactly there, so that no event of the held set can fire again at once
                 self.law = LAW_HELD
                 y = y.copy()
-                y[-1] = self.mat.M_T * (1.0 - 1e-9) if law0 == LAW_YIELD else self.M_seed
-                self.M_s = float(y[-1])
+                y[2 * K] = self.mat.M_T * (1.0 - 1e-9) if law0 == LAW_YIELD else self.M_seed
+                self.M_s = float(y[2 * K])
             elif self.law == LAW_YIELD and self._raw_events(K, LAW_HELD)(t, y)[0] > VIOLATION:
                 self.law = LAW_HELD_OVER  # restoring the line, the stress fell faster by itself
             else:
@@ -654,7 +816,7 @@ class LockedLayerPDE(ShearModel):
                 self._held_offset = np.maximum(self._raw_events(K, LAW_HELD)(t, y), 0.0) + self.event_margin
         if self.law != law0:
             self.law_journal.append((float(t), self.law, self.G0))
-            self.events.append((float(t), "interface " + LAW_NAMES[self.law], float(y[-1])))
+            self.events.append((float(t), "interface " + LAW_NAMES[self.law], float(y[2 * K])))
         return y
 
     def law_as_of(self, times) -> list[tuple[int, float]]:
@@ -672,11 +834,18 @@ class LockedLayerPDE(ShearModel):
     def constraint(self, t: float, y: np.ndarray, law: int | None = None) -> float:
         """G (Pa) of the moving set ``law`` (default: the one in force) at t (s) in the
         flattened state y: S_b − S_y yielding, S_b − S_c redepositing."""
-        K = (y.size - 1) // 2
+        K = self._split(y)
         law = self.law if law is None else law
         L = self.locked
+        lk = np.zeros(4)
+        wl0 = wl1 = 0.0
+        if self.Kl:
+            nu_l = np.empty(self.Kl)
+            locked_cell_nu(float(y[2 * K]), self.mat.M_T, L.nu, L.dmb, nu_l)
+            lk[:] = self.Kl, self.mat.M_T, nu_l[0], nu_l[1]
+            wl0, wl1 = float(y[2 * K + 1]), float(y[2 * K + 2])
         return float(_gap(law, y[K - 1], y[K - 2], y[2 * K - 1], y[2 * K - 2], float(y[2 * K]), K, self.N(t),
-                          self.u_L(t), self.P, L.nu, L.kind, L.dmb, self.lawp, np.empty(NWALL)))
+                          self.u_L(t), self.P, L.nu, L.kind, L.dmb, self.lawp, np.empty(NWALL), lk, wl0, wl1))
 
     def make_evolution_rate(self, state, backend):
         raise NotImplementedError("a shear layer over a locked layer has an extra unknown (its mass) that "
@@ -698,17 +867,18 @@ class LockedLayerPDE(ShearModel):
                 # margin: an offset left by a stop above it (a violated constraint that
                 # the stress relieved itself) follows the stress down, never up
                 K = state_data.shape[1]
-                raw = self._raw_events(K, LAW_HELD)(t, np.concatenate([state_data.ravel(), [self.M_s]]))
+                raw = self._raw_events(K, LAW_HELD)(t, np.concatenate([state_data.ravel(), self.get_extra()]))
                 self._held_offset = np.maximum(np.minimum(self._held_offset, np.maximum(raw, 0.0) + EVENT_MARGIN),
                                                EVENT_MARGIN)
             if not (L.has_loose or self._redepositing()):
                 L.M_mark = self.M_s
                 return state_data, post_step_data
             before = self.evaluate(state_data, t)
-            Sy0 = self.interface_strength(t)
+            Ti = before.diag.T_wall_bottom if self.Kl else None
+            Sy0 = self.interface_strength(t, T_i=Ti)
             if self._lock_and_compact(state_data, t, before):
                 after = self.evaluate(state_data, t)
-                Sy1 = self.interface_strength(t)
+                Sy1 = self.interface_strength(t, T_i=Ti)
                 if self.law == LAW_RATE:
                     # any change of the rates (through the strength at the interface)
                     r0 = np.concatenate([before.rates.ravel(), [before.diag.M_s_dot]])
@@ -729,12 +899,17 @@ class LockedLayerPDE(ShearModel):
 
         return hook, {"restart": False, "restarts": 0}
 
-    def interface_strength(self, t: float, M_s: float | None = None) -> float:
+    def interface_strength(self, t: float, M_s: float | None = None, T_i: float | None = None) -> float:
         """Yield stress S_y (Pa) of the locked material at the interface at t (s), with the
-        current bins: (N + g M_s) max(μ_y, sin φ), interpolated between bin centres."""
+        current bins: (N + g M_s) max(μ_y, sin φ), interpolated between bin centres; with a
+        conducting interface at the temperature T_i (m²/s²) the heated strength of
+        docs/model.md §13.4 (T_i = None: the cold one)."""
         M = self.M_s if M_s is None else float(M_s)
         L = self.locked
-        return float(_strength(M, self.N(t) + self.P[op.GRAV] * M, L.nu, L.kind, L.dmb, self.lawp))
+        sig = self.N(t) + self.P[op.GRAV] * M
+        if T_i is not None:
+            return float(_strength_heated(M, sig, float(T_i), L.nu, L.kind, L.dmb, self.lawp, self.P))
+        return float(_strength(M, sig, L.nu, L.kind, L.dmb, self.lawp))
 
     def _redepositing(self) -> bool:
         """The interface has moved up since the last step, outside the seed region."""
@@ -786,7 +961,7 @@ class LockedLayerPDE(ShearModel):
         return np.append(vals, self.M_s), np.append(scales, self.mat.M_T)
 
     # budgets and records ------------------------------------------------------------
-    def budgets(self, data: np.ndarray, t: float, M_s: float, bins=None):
+    def budgets(self, data: np.ndarray, t: float, M_s: float, bins=None, lnT_locked=None):
         r"""Momentum and pseudo-thermal energy budgets of the shear layer and of the sample at
         one state; returns (terms, evaluation).
 
@@ -842,9 +1017,31 @@ class LockedLayerPDE(ShearModel):
         redeposited material from u_{K−1} to the plate speed. du_L/dt is right-continuous at
         kinks of the driving, so F_plate jumps there. M_s here is the integrated layer mass
         (the seed included) and M_T − M_s the locked mass (= ``LockedLayer.mass_locked``).
+
+        Conducting interface (``physics.interface_energy = "conducting"``, ``lnT_locked`` the
+        K_l unknowns ln T_i, default the current ones). Yield brings in the locked top cell's
+        T_0 (T̂_K = T_0), and the locked grid (cells of mass δ = (M_T − M_s)/K_l, upward mass
+        flux ṁ_i = Ṁ_s(1 − i/K_l) through its face i, ``add_locked_remap``) loses exactly
+        what the layer gains, since both use the same upwind value at the interface. The same
+        telescoping as above gives, with E_l = (3/2) δ Σ T_i,
+
+            dE_l/dt = q_top,l − Q_diss,l − D_plate + E_remap,l,   E_remap,l = −(3/2) Ṁ_s T̂_K,
+
+        (q_top,l = −q_l,0 the flux the locked grid draws from the interface, D_plate = −q_l,K_l
+        the flux into the lower plate), and for the whole sample E_sample = E_PT + E_l
+
+            dE_sample/dt = Q_heat − Q_diss + Q_comp + q_upper − Q_diss,l − D_plate
+                           + (q_lower + q_top,l) + (E_remap + E_remap,l),
+
+        where q_lower + q_top,l (the two sides of the interface flux) vanishes to the lower
+        wall solve's tolerance and E_remap + E_remap,l to round-off: no PT energy is lost at
+        the interface any more. Further ``terms``: ``T_interface`` (m²/s²), ``E_PT_locked``,
+        ``E_PT_sample`` (J m⁻²), ``dE_locked_dt``, ``dE_sample_dt``, ``q_locked_top``,
+        ``Q_diss_locked``, ``D_plate``, ``E_remap_locked`` (W m⁻²).
         """
         K = data.shape[1]
-        ev = self.evaluate(data, t, [M_s], bins)
+        extra = [M_s] if lnT_locked is None else np.concatenate([[M_s], lnT_locked])
+        ev, rates_x, Dl, nu_l = self._evaluate_full(data, t, extra, bins)
         d = ev.diag
         rates = ev.rates
         Mdot = d.M_s_dot
@@ -856,7 +1053,13 @@ class LockedLayerPDE(ShearModel):
         # (its flux through face K is computed as K·Ṁ_s/K, whose sign is Ṁ_s's)
         mb = K * Mdot / K
         u_up = uL if mb > 0.0 else u[K - 1]
-        T_up = self.T_in if mb > 0.0 else T[K - 1]
+        Kl = self.Kl
+        if Kl:
+            wl = self.lnT_locked if lnT_locked is None else np.asarray(lnT_locked, float)
+            Tl = np.exp(wl)
+            T_up = Tl[0] if mb > 0.0 else T[K - 1]
+        else:
+            T_up = self.T_in if mb > 0.0 else T[K - 1]
         F_lower, F_upper = d.S_bottom, float(d.tau[0])
         dPdt = dm * np.sum(rates[0]) + Mdot / K * np.sum(u)
         terms = {
@@ -872,6 +1075,17 @@ class LockedLayerPDE(ShearModel):
             "Q_heat": np.sum(d.heat), "Q_diss": np.sum(d.diss), "Q_comp": np.sum(d.comp),
             "q_lower": d.q[K], "q_upper": -d.q[0], "E_remap": 1.5 * Mdot * T_up,
         }
+        if Kl:
+            dml = (self.mat.M_T - M_s) / Kl
+            E_l = 1.5 * dml * np.sum(Tl)
+            dEl = 1.5 * dml * np.sum(rates_x[1:] * Tl) - 1.5 * Mdot / Kl * np.sum(Tl)
+            terms.update({
+                "T_interface": d.T_wall_bottom,
+                "E_PT_locked": E_l, "dE_locked_dt": dEl,
+                "q_locked_top": -Dl[L_Q, 0], "Q_diss_locked": np.sum(Dl[L_E, :Kl]), "D_plate": -Dl[L_Q, Kl],
+                "E_remap_locked": -1.5 * (Mdot * Kl / Kl) * T_up,
+                "E_PT_sample": terms["E_PT"] + E_l, "dE_sample_dt": terms["dEdt"] + dEl,
+            })
         return {k: float(v) for k, v in terms.items()}, ev
 
     def snapshot(self):
@@ -879,7 +1093,10 @@ class LockedLayerPDE(ShearModel):
         return self.locked.snapshot(self.M_s)
 
     def output_variables(self) -> list[str]:
-        return ["S", "N", "H", "u_L", "M_s", "Delta", "slip_upper", "slip_lower", "P_x", "dPdt", "F_lower",
+        extra = (["T_interface", "E_PT_locked", "dE_locked_dt", "q_locked_top", "Q_diss_locked", "D_plate",
+                  "E_remap_locked", "E_PT_sample", "dE_sample_dt", "lnT_locked", "T_locked", "nu_locked"]
+                 if self.Kl else [])
+        return extra + ["S", "N", "H", "u_L", "M_s", "Delta", "slip_upper", "slip_lower", "P_x", "dPdt", "F_lower",
                 "F_upper", "E_PT", "dEdt", "Q_heat", "Q_diss", "Q_comp", "q_lower", "q_upper", "M_s_dot", "P_remap",
                 "E_remap", "P_sample", "dP_sample_dt", "F_plate", "M_locked", "mass_defect", "M_layer", "interface",
                 "S_yield", "S_slide", "mu_eff", "u", "lnT", "T", "nu", "p_c", "N_f", "sigma_yy", "tau", "tau_c", "tau_f", "q", "dudy", "state_locked",
@@ -906,7 +1123,8 @@ class LockedLayerPDE(ShearModel):
             M_lay = float(extras[i][0])
             nu_t, kind_t = seen[i]
             law_t, G0_t = laws[i]
-            bud, ev = self.budgets(s, t, M_lay, (nu_t, kind_t, law_t, G0_t))
+            wl_t = np.asarray(extras[i][1:1 + self.Kl], float) if self.Kl else None
+            bud, ev = self.budgets(s, t, M_lay, (nu_t, kind_t, law_t, G0_t), wl_t)
             state_b, nu_b = snapshots[i]
             r = layer_record(self, ev, s, t, M_lay / K, self.locked.height_below(M_lay, nu_b))
             r.update(bud)
@@ -918,9 +1136,15 @@ class LockedLayerPDE(ShearModel):
                       "M_layer": M_lay, "M_locked": M_lock, "mass_defect": (M_lay + M_lock) - self.mat.M_T,
                       "state_locked": np.zeros(K), "bin_state": state_b, "bin_nu": nu_b,
                       "interface": moving,
-                      "S_yield": _strength(M_lay, d.N + g * M_lay, nu_t, kind_t, self.locked.dmb, self.lawp),
+                      "S_yield": (_strength_heated(M_lay, d.N + g * M_lay, d.T_wall_bottom, nu_t, kind_t,
+                                                   self.locked.dmb, self.lawp, self.P) if self.Kl else
+                                  _strength(M_lay, d.N + g * M_lay, nu_t, kind_t, self.locked.dmb, self.lawp)),
                       "S_slide": frictional_stress(d.nu_wall_bottom, self.P) * self.P[op.SINPHI],
                       "mu_eff": self.momentum_diffusivity(ev, M_lay)})
+            if self.Kl:
+                nu_l = np.empty(self.Kl)
+                locked_cell_nu(M_lay, self.mat.M_T, nu_t, self.locked.dmb, nu_l)
+                r.update({"lnT_locked": wl_t, "T_locked": np.exp(wl_t), "nu_locked": nu_l})
             rows.append(r)
         return stack(rows, self.output_variables())
 
@@ -932,6 +1156,11 @@ class LockedLayerPDE(ShearModel):
         self.locked.M_mark = self.M_s
         self.locked.has_loose = bool(np.any(_loose_mask(self.locked.nu, self.locked.kind, self.locked.dmb,
                                                         self.N(0.0), self.P[op.GRAV], self.lawp)))
+        if self.Kl:
+            if "lnT_locked" not in last or np.size(last["lnT_locked"]) != self.Kl:
+                raise ParameterError(f"parameter 'physics.conduction_cells' = {self.Kl}: the file to restart from "
+                                     "has no locked temperatures on that many cells")
+            self.lnT_locked = np.array(last["lnT_locked"], float)
         if self.law != LAW_RATE:
             # the set of the limit in force at the record (files without it: held, and the
             # stepper's start makes it consistent with the state)

@@ -6,7 +6,8 @@ it is given and takes its metadata from here. A new output variable is added her
 the ``records`` of the model that computes it.
 
 ``dims`` is ``()`` for a series against time, ``("cell",)`` or ``("face",)`` for a profile,
-``("bin",)`` for the per-bin state of a locked layer. ``group`` decides what a scene's
+``("bin",)`` for the per-bin state of a locked layer, ``("locked_cell",)`` for the conduction
+cells of a conducting locked layer. ``group`` decides what a scene's
 ``[output]`` switches keep: "series" always, "budget" with ``budgets = true``, "profile"
 with ``profiles = true`` (``u`` and ``lnT`` always, the exact state for restarts), "state"
 always (the integrated unknowns).
@@ -103,6 +104,30 @@ VARIABLES: dict[str, Var] = {
     "M_locked": Var("kg m-2", "mass of the locked layer, summed over the locked bins below the interface"),
     "mass_defect": Var("kg m-2", "M_layer + M_locked - M_T (zero to round-off: mass is exact)"),
     "M_layer": Var("kg m-2", "mass of the shear layer including the seed (integrated state)", group="state"),
+    # with a conducting interface (physics.interface_energy = "conducting", docs/numerics.md 15)
+    "T_interface": Var("m2 s-2", "granular temperature at the interface (the shear layer's lower wall value, the "
+                                 "locked grid's top face value)"),
+    "E_PT_locked": Var("J m-2", "pseudo-thermal energy of the locked layer, 1.5 delta sum(T_locked)", group="budget"),
+    "dE_locked_dt": Var("W m-2", "time derivative of E_PT_locked", group="budget",
+                        comment="dE_locked_dt = q_locked_top - Q_diss_locked - D_plate + E_remap_locked, exact to "
+                                "round-off at every record"),
+    "q_locked_top": Var("W m-2", "pseudo-thermal energy flux the locked layer draws down from the interface",
+                        group="budget", comment="equals -q_lower to the tolerance of the lower wall solve"),
+    "Q_diss_locked": Var("W m-2", "collisional dissipation in the locked layer", group="budget"),
+    "D_plate": Var("W m-2", "pseudo-thermal energy flux from the locked layer into the lower plate (zero slip)",
+                   group="budget"),
+    "E_remap_locked": Var("W m-2", "pseudo-thermal energy carried into the locked layer by the mass crossing the "
+                                   "interface (-E_remap: the same upwind T)", group="budget"),
+    "E_PT_sample": Var("J m-2", "pseudo-thermal energy of the whole sample, E_PT + E_PT_locked", group="budget"),
+    "dE_sample_dt": Var("W m-2", "time derivative of E_PT_sample", group="budget",
+                        comment="dE_sample_dt = Q_heat - Q_diss + Q_comp + q_upper - Q_diss_locked - D_plate + "
+                                "(q_lower + q_locked_top) + (E_remap + E_remap_locked); the two brackets vanish to "
+                                "the wall solve's tolerance and to round-off"),
+    "lnT_locked": Var("1", "natural log of T in m2 s-2 of the locked layer's conduction cells (integrated state)",
+                      ("locked_cell",), "state"),
+    "T_locked": Var("m2 s-2", "granular temperature of the locked layer's conduction cells", ("locked_cell",),
+                    "profile"),
+    "nu_locked": Var("1", "solids fraction of the locked layer's conduction cells", ("locked_cell",), "profile"),
     # profiles
     "u": Var("m s-1", "velocity", ("cell",), "state"),
     "lnT": Var("1", "natural log of T in m2 s-2 (integrated state)", ("cell",), "state"),

@@ -48,9 +48,14 @@ class Physics:
         κ and f5 of its locked packing, continuous in T and in the PT flux at the interface,
         with the lower plate's energy condition (zero slip) below it, and yields under the
         normal stress its frictional part carries, σ_yy − p_c(ν, T). Implemented for steady
-        partial shearing (:mod:`transient.experiments.locked_heating`); the transient
-        locked-layer model refuses it with a ParameterError (docs/numerics.md §15). Without a
-        locked layer (complete shearing) there is no interface and the option changes nothing.
+        partial shearing (:mod:`transient.experiments.locked_heating`) and in the transient
+        locked-layer model, which then carries ln T of ``conduction_cells`` locked cells as
+        unknowns (docs/numerics.md §15). Without a locked layer (complete shearing) there is no
+        interface and the option changes nothing.
+    conduction_cells:
+        K_l, the cells of equal mass of a conducting locked layer's conduction grid
+        (transient model; integer in [4, 512], default 32: the penetration depth to 1e-4,
+        docs/numerics.md §15). Unused with interface_energy = "wall".
     vertical_inertia:
         off (default): the vertical momentum is quasi-static, ν follows from the
         normal-stress balance p_c + N_f = N + g m (docs/model.md §5.2). On: the vertical
@@ -79,6 +84,7 @@ class Physics:
     source_rule: str = "fourth-order"
     vertical_inertia: bool = False
     interface_energy: str = "wall"
+    conduction_cells: int = 32
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -97,6 +103,10 @@ class Physics:
         if self.interface_energy not in INTERFACE_ENERGY:
             raise ParameterError(f"parameter 'physics.interface_energy' = {self.interface_energy!r} is outside the "
                                  f"allowed values {', '.join(INTERFACE_ENERGY)}")
+        c = self.conduction_cells
+        if isinstance(c, bool) or not isinstance(c, int) or not (4 <= c <= 512):
+            raise ParameterError(f"parameter 'physics.conduction_cells' = {c!r} is outside the allowed range: an "
+                                 "integer in [4, 512]")
         if not (self.T_floor >= 0 and math.isfinite(self.T_floor)):
             raise ParameterError(f"parameter 'T_floor' = {self.T_floor!r} m2 s-2 is outside the allowed range >= 0")
         if not (self.eps_shear >= 0):
