@@ -88,15 +88,6 @@ def test_interface_energy_option_is_validated():
         Physics(interface_energy=1)
 
 
-def test_conducting_interface_is_refused_by_the_transient_locked_model_with_no_file(tmp_path):
-    sc = load_scene("protocols/scenes/partial_glass.toml",
-                    sets=["run.points=8", 'physics.interface_energy="conducting"'])
-    out = tmp_path / "c.nc"
-    with pytest.raises(ParameterError, match="interface_energy"):
-        run_scene(sc, out, progress=False, figure=False)
-    assert not out.exists()
-
-
 def test_wall_interface_is_todays_run_bit_for_bit():
     """A short locked start-up (glass, 160 Pa, 0 → 0.25 m/s in 0.05 s, 8 cells): M_s, S and H
     with the option absent and with "wall" are the same numbers to the last bit."""

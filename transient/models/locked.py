@@ -958,7 +958,13 @@ class LockedLayerPDE(ShearModel):
     def steady_quantities(self, ev: Evaluation, t: float):
         vals, scales = super().steady_quantities(ev, t)
         # the interface must have stopped moving too
-        return np.append(vals, self.M_s), np.append(scales, self.mat.M_T)
+        vals, scales = np.append(vals, self.M_s), np.append(scales, self.mat.M_T)
+        if self.Kl:
+            # and a conducting locked layer must have stopped warming: its conduction time over
+            # a few d (~0.3 s at 160 Pa, 0.25 m/s) is longer than the shear layer's
+            E_l = float(np.sum(np.exp(self.lnT_locked)))
+            vals, scales = np.append(vals, E_l), np.append(scales, max(E_l, 1e-300))
+        return vals, scales
 
     # budgets and records ------------------------------------------------------------
     def budgets(self, data: np.ndarray, t: float, M_s: float, bins=None, lnT_locked=None):
