@@ -61,7 +61,8 @@ import numpy as np
 from transient.experiments.benchmarks import (BDFSolver, CVODESolver, RadauSolver, fmt, observe, print_table,
                                               reference, rest_state, row, run_bdf, run_explicit,
                                               spectral_radius, startup_pde, stiffness_profile,
-                                              explicit_steps_between, whole_process, import_time)
+                                              explicit_steps_between, whole_process, import_time,
+                                              process_time, FLOORS)
 from transient.experiments.benchmarks import (CELLS, EXPLICIT_CAP, EXPLICIT_TOL, LOAD, PRESET, RTOL, STRETCH_END,
                                               STRETCH_RAMP, STRETCH_U, T_END, T_RAMP, T_REST, U_FINAL,
                                               RK_STABILITY)
@@ -79,6 +80,9 @@ def main(argv=None):
     ap.add_argument("--cells", type=int, default=CELLS, help=f"cells (default {CELLS})")
     ap.add_argument("--csv", type=Path, default=None, help="also write the table as CSV here")
     ap.add_argument("--no-processes", action="store_true", help="skip the whole-process timings")
+    ap.add_argument("--explicit-tol", type=float, action="append", default=None,
+                    help=f"explicit tolerance(s) to run (repeatable; default {EXPLICIT_TOL:g} and 1e-9). With "
+                         "--explicit-cap 3000 one tolerance runs the start-up to completion (~10-15 min)")
     a = ap.parse_args(argv)
     cap = a.explicit_cap if a.explicit_cap is not None else (15.0 if a.quick else EXPLICIT_CAP)
     K = a.cells
@@ -131,7 +135,8 @@ def main(argv=None):
 
     # --- explicit start-up (capped) -----------------------------------------------
     ex_runs = []
-    for tol in ([EXPLICIT_TOL] if a.quick else [EXPLICIT_TOL, 1e-9]):
+    ex_tols = a.explicit_tol or ([EXPLICIT_TOL] if a.quick else [EXPLICIT_TOL, 1e-9])
+    for tol in ex_tols:
         ex = run_explicit(eq, rest_state(eq, K), T_END, obs_t, tol=tol, cap=cap)
         t_x = ex.t_reached
         if t_x <= 0:
@@ -198,11 +203,25 @@ def main(argv=None):
     for ex, bdf_x, e_x, e_b in ex_runs:
         use = bdf if e_b <= max(e_x, 1e-14) or ("BDF", 1e-8) not in runs else runs[("BDF", 1e-8)]
         if ex.t_reached >= T_END * (1 - 1e-12):
-            # the explicit run got through (a long enough cap): nothing to extrapolate
-            ratio = ex.wall / use.wall
-            print(f"explicit tol {ex.tol:g}, start-up to {T_END} s: {ex.wall:.4g} s (measured, complete); "
-                  f"speed-up of BDF rtol {use.tol:g} ({use.wall:.2f} s): {ratio:.3g}x "
-                  f"(target >= 30x: {'met' if ratio >= 30 else 'NOT met'})", flush=True)
+            # the explicit run got through (a long enough cap): nothing to extrapolate; compare
+            # every implicit run at its own error, both on the settled S and along the transient
+            ref = reference(eq, rest_state(eq, K), T_END, obs_t)
+
+            def errors(r):
+                e_t = max(abs(r.value(t) - ref.value(t)) / S_ss for t in obs_t[:3])
+                return e_t, abs(r.value(T_END) - S_ss) / S_ss
+
+            ex_t, ex_s = errors(ex)
+            print(f"explicit tol {ex.tol:g}, start-up to {T_END} s: complete, {ex.wall:.4g} s wall, "
+                  f"{ex.cpu:.4g} s CPU, {ex.steps} steps; S error along the transient (0.1, 0.3, 1 s) "
+                  f"{ex_t:.2e}, settled {ex_s:.2e}", flush=True)
+            for (meth, rt), r in runs.items():
+                r_t, r_s = errors(r)
+                equal = "at equal or smaller error" if (r_t <= ex_t and r_s <= max(ex_s, 1e-14)) else \
+                    "error larger than the explicit run's"
+                print(f"  {meth} rtol {rt:g}: {r.cpu:.3f} s CPU, errors {r_t:.2e} / {r_s:.2e}: explicit / "
+                      f"this = {ex.cpu / r.cpu:.4g}x CPU, {ex.wall / r.wall:.4g}x wall ({equal}; target "
+                      f">= 1000x)", flush=True)
             continue
         wall_full = ex.wall + wall_flow
         ratio = wall_full / use.wall
@@ -228,6 +247,12 @@ def main(argv=None):
                     "matplotlib.pyplot"):
             w, c = import_time(mod)
             print(f"import time of {mod}: wall {w:.2f} s, CPU {c:.2f} s", flush=True)
+        # the floor of each command: a process that only imports what the command cannot do
+        # without and calls one cached compiled kernel (goals below it cannot be met)
+        for name, code in FLOORS.items():
+            w, c = process_time(code)
+            print(f"floor of `{name}` (whole process `python -c \"{code}\"`): wall median {w:.2f} s, "
+                  f"CPU median {c:.2f} s", flush=True)
 
     print()
     print_table(rows)

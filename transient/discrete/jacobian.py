@@ -8,6 +8,8 @@ load N couples all cells, and the Jacobian is computed dense.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .layout import EPS_G, EPS_U, R_NU, RHO
@@ -108,7 +110,19 @@ def block_to_sparse(J: np.ndarray):
     import scipy.sparse as sp
 
     nv, K = J.shape[0], J.shape[2]
-    rows, cols, vals = [], [], []
+    take, indices, indptr = _csc_layout(nv, K)
+    # the stepper calls this at every Jacobian: gathering the blocks into a CSC layout built
+    # once is ~10× cheaper than scipy's COO → CSC conversion, and gives the same matrix
+    return sp.csc_matrix((J.ravel()[take], indices, indptr), shape=(nv * K, nv * K))
+
+
+@functools.lru_cache(maxsize=16)
+def _csc_layout(nv: int, K: int):
+    """Where each stored entry of the canonical CSC matrix of block_to_sparse sits in J.ravel(),
+    with its row indices and column pointers (cached per nv, K; read-only arrays)."""
+    import scipy.sparse as sp
+
+    rows, cols, flat = [], [], []
     i = np.arange(K)
     for vi in range(nv):
         for vj in range(nv):
@@ -117,10 +131,15 @@ def block_to_sparse(J: np.ndarray):
                 m = (j >= 0) & (j < K)
                 rows.append(vi * K + i[m])
                 cols.append(vj * K + j[m])
-                vals.append(J[vi, vj, i[m], k])
-    return sp.csc_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nv * K, nv * K)
-    )
+                flat.append(np.ravel_multi_index((vi, vj, i[m], k), (nv, nv, K, 3)))
+    # 1-based positions as values so that none is dropped as an explicit zero
+    pos = sp.csc_matrix((np.concatenate(flat) + 1.0, (np.concatenate(rows), np.concatenate(cols))),
+                        shape=(nv * K, nv * K))
+    pos.sort_indices()
+    take = pos.data.astype(np.intp) - 1
+    for a in (take, pos.indices, pos.indptr):
+        a.setflags(write=False)
+    return take, pos.indices, pos.indptr
 
 
 def sparsity_pattern(K: int):

@@ -490,24 +490,37 @@ def whole_process(argv: list[str], repeat: int = 5, cwd=None) -> dict:
             "cpu_min": min(cpus), "rc": rc}
 
 
-def import_time(module: str, repeat: int = 5) -> tuple[float, float]:
-    """(wall, CPU) median time (s) of ``python -c "import <module>"`` minus that of a bare
-    ``python -c pass``: the import cost of the module alone."""
+def process_time(code: str, repeat: int = 5) -> tuple[float, float]:
+    """(wall, CPU) median time (s) of the whole process ``python -c "<code>"``, interpreter
+    start included."""
     import resource
     import statistics
     import subprocess
 
-    def t(code):
-        walls, cpus = [], []
-        for _ in range(repeat):
-            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-c", code], capture_output=True)
-            walls.append(time.perf_counter() - t0)
-            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpus.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
-        return statistics.median(walls), statistics.median(cpus)
+    walls, cpus = [], []
+    for _ in range(repeat):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], capture_output=True)
+        walls.append(time.perf_counter() - t0)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
+    return statistics.median(walls), statistics.median(cpus)
 
-    w, c = t(f"import {module}")
-    w0, c0 = t("pass")
+
+def import_time(module: str, repeat: int = 5) -> tuple[float, float]:
+    """(wall, CPU) median time (s) of ``python -c "import <module>"`` minus that of a bare
+    ``python -c pass``: the import cost of the module alone."""
+    w, c = process_time(f"import {module}", repeat)
+    w0, c0 = process_time("pass", repeat)
     return w - w0, c - c0
+
+
+#: What a command cannot do without, as a whole process: the libraries it needs imported and
+#: one compiled kernel of the package loaded from numba's cache and called (numba's first
+#: dispatch in a process builds its typing and target contexts, ~0.2 s, whatever the kernel).
+FLOORS = {
+    "steady": "import scipy.linalg, scipy.optimize; from transient.physics.closures import g0_s; g0_s(0.5, 0.65)",
+    "run": "import pde, xarray, netCDF4, matplotlib.pyplot, scipy.linalg, scipy.optimize; "
+           "from transient.physics.closures import g0_s; g0_s(0.5, 0.65)",
+}

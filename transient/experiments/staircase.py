@@ -89,8 +89,9 @@ def run_staircase(mat: Material, *, uL_levels, N_levels, physics: Physics | None
         t_end = st.settled_at if st.settled_at is not None else t + ramp + t_level
         for tt, s, x in zip(rec.times, rec.states, rec.extras):
             m = float(x[0])
-            H, De = eq.height(s, tt, m)
-            S = eq.evaluate(s, tt, x).diag.S
+            d = eq.evaluate(s, tt, [m]).diag  # one evaluation gives S and Δ (height() would be a second)
+            De, S = d.H, d.S
+            H = eq.locked.height_below(m) + De
             for k, v in (("t", tt), ("M_s", m), ("S", S), ("H", H), ("u_L", eq.u_L(tt)),
                          ("N", eq.N(tt)), ("Delta", De)):
                 out.series[k].append(v)

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import bisect
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .params import ParameterError
 
 
-def _interval(t: float, tt: np.ndarray, left: bool = False) -> int:
-    return int(np.searchsorted(tt, t, side="left" if left else "right"))
+def _interval(t: float, tt, left: bool = False) -> int:
+    # tt is a list of floats for History (bisect on a list is ~10× faster than searchsorted,
+    # and the rates evaluate u_L and N at every call); an array works too
+    return (bisect.bisect_left if left else bisect.bisect_right)(tt, t)
 
 
 def value_py(t: float, tt: np.ndarray, vv: np.ndarray, left: bool = False) -> float:
@@ -20,7 +23,7 @@ def value_py(t: float, tt: np.ndarray, vv: np.ndarray, left: bool = False) -> fl
     i = _interval(t, tt, left)
     if i == 0:
         return float(vv[0])
-    if i >= tt.size:
+    if i >= len(tt):
         return float(vv[-1])
     dt = tt[i] - tt[i - 1]
     if dt <= 0.0:
@@ -32,7 +35,7 @@ def slope_py(t: float, tt: np.ndarray, vv: np.ndarray, left: bool = False) -> fl
     """Right-continuous slope of the piecewise-linear function, unit per second (``left``:
     left-continuous, the slope of the segment that ends at a kink t)."""
     i = _interval(t, tt, left)
-    if i == 0 or i >= tt.size:
+    if i == 0 or i >= len(tt):
         return 0.0
     dt = tt[i] - tt[i - 1]
     if dt <= 0.0:
@@ -51,6 +54,13 @@ class History:
     v: np.ndarray
     name: str = "value"
     unit: str = ""
+    # the same tables as Python floats, for the interpolation (the same bits, less overhead)
+    _tl: list = field(init=False, repr=False, compare=False)
+    _vl: list = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "_tl", np.asarray(self.t, float).tolist())
+        object.__setattr__(self, "_vl", np.asarray(self.v, float).tolist())
 
     @classmethod
     def from_table(cls, table, name: str, unit: str, *, minimum: float | None = None,
@@ -80,12 +90,12 @@ class History:
     def __call__(self, t: float, left: bool = False) -> float:
         """The value at t (s); right-continuous, or left-continuous with ``left`` (at a kink
         or jump: the end of the segment before it, as an integrator bounded there sees it)."""
-        return value_py(float(t), self.t, self.v, left)
+        return value_py(float(t), self._tl, self._vl, left)
 
     def slope(self, t: float, left: bool = False) -> float:
         """dv/dt on the segment containing t (right-continuous; ``left``: the segment that
         ends at t), unit per second."""
-        return slope_py(float(t), self.t, self.v, left)
+        return slope_py(float(t), self._tl, self._vl, left)
 
     def kinks(self) -> np.ndarray:
         """Times at which the slope changes (where an integrator must restart to keep its order)."""

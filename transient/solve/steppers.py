@@ -176,6 +176,7 @@ class _ScipyIntegrator(_Integrator):
         self.ode = cls(fun, t, y, t_bound, rtol=rtol, atol=atol, jac=jac_counted, max_step=max_step,
                        vectorized=False, **kw)
         self._nlu = 0
+        self._dense = None
 
     t = property(lambda s: s.ode.t)
     y = property(lambda s: s.ode.y)
@@ -203,7 +204,13 @@ class _ScipyIntegrator(_Integrator):
         return msg
 
     def at(self, t):
-        return self.ode.dense_output()(t)
+        # trackers sample many times inside one long step: build scipy's interpolant once
+        # per step (a new one is identical until the next attempt changes t or nfev)
+        ode = self.ode
+        key = (ode.t, ode.nfev)
+        if self._dense is None or self._dense[0] != key:
+            self._dense = (key, ode.dense_output())
+        return self._dense[1](t)
 
 
 class _CVODEIntegrator(_Integrator):
