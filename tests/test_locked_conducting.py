@@ -32,19 +32,34 @@ def _run(sets, out=None):
     return run_scene(load_scene(SCENE, sets=sets), out, progress=False, figure=False)
 
 
+#: Across machines the last bits of a locked run differ (LLVM compiles the kernels for the CPU
+#: at hand, which changes the order of floating-point sums), and the yield and redeposition
+#: events amplify them: the same code (45fc2be) met the stored reference to 1.2e-7 of each
+#: series' range on another machine of the same kind, while on one machine 45fc2be, 609330f
+#: and the coupled model give identical hex floats. Bit for bit is therefore asserted where
+#: it is a property of the code (the option absent and "wall" give identical results), and the
+#: stored reference to the cross-machine round-off.
+REFERENCE_RTOL = 2e-6
+
+
 def test_wall_interface_is_main_bit_for_bit():
     """A short locked start-up (glass, 160 Pa, 0 → 0.25 m/s in 0.05 s, 8 cells, records every
     5 ms to 0.06 s; yield and redeposition both happen) with the default interface: M_s, S,
-    H, E_PT, q_lower and the profiles T and u equal, to the last bit, the numbers recorded from
-    main (45fc2be) before the conducting interface existed (tests/data, hex floats)."""
+    H, E_PT, q_lower and the profiles T and u are bit for bit those of an explicit
+    ``interface_energy = "wall"``, and equal, to round-off (REFERENCE_RTOL of each series'
+    range), the numbers recorded from main (45fc2be) before the conducting interface existed
+    (tests/data, hex floats)."""
     ref = json.loads(REFERENCE.read_text())
     res = _run(ref["sets"])
-    assert res.status == ref["status"] == "finished"
+    wall = _run(ref["sets"] + ['physics.interface_energy="wall"'])
+    assert res.status == wall.status == ref["status"] == "finished"
     ds = res.dataset
     for k in ("M_s", "S", "H", "E_PT", "q_lower", "T", "u"):
         x = np.ravel(ds[k].values)
         y = np.array([float.fromhex(v) for v in ref[k]])
-        assert x.size == y.size > 10 and np.array_equal(x, y), k
+        assert np.array_equal(x, np.ravel(wall.dataset[k].values)), k
+        assert x.size == y.size > 10, k
+        np.testing.assert_allclose(x, y, rtol=0, atol=REFERENCE_RTOL * np.abs(y).max(), err_msg=k)
     assert float(ds.M_s.values[-1]) > 1.0  # the run exercises yield
     assert "lnT_locked" not in ds and "E_PT_sample" not in ds  # no extra unknowns at a wall
 
@@ -56,6 +71,10 @@ def test_conduction_cells_are_validated():
             Physics(conduction_cells=bad)
     with pytest.raises(ParameterError, match="conduction_cells"):
         load_scene(SCENE, sets=[CONDUCTING, "physics.conduction_cells=2"])
+    assert Physics().min_locked == 0.01
+    for bad in (0.0, -0.01, 0.2, True, float("nan")):
+        with pytest.raises(ParameterError, match="min_locked"):
+            Physics(min_locked=bad)
 
 
 @pytest.fixture(scope="module")
@@ -134,7 +153,7 @@ def test_locked_temperatures_survive_the_events(events_run):
     y = np.concatenate([np.zeros(K), np.full(K, np.log(1e-3)), [0.999999 * GLASS.M_T], wl])
     eq.law = LAW_YIELD
     y2 = eq.handle_event(0.1, y, 1)  # the whole sample shears: held at M_T
-    assert eq.law == LAW_HELD and y2[2 * K] == pytest.approx(GLASS.M_T * (1 - 1e-9), rel=1e-15)
+    assert eq.law == LAW_HELD and y2[2 * K] == pytest.approx(GLASS.M_T * (1 - 0.01), rel=1e-15)  # min_locked
     assert np.array_equal(y2[2 * K + 1:], wl) and np.array_equal(y2[:2 * K], y[:2 * K])
 
 
@@ -200,3 +219,21 @@ def test_heated_interface_yields_at_a_lower_shear_stress():
     # a stress below that cold strength: the heated material yielded under it
     assert float(wall.F_lower.values[-1]) < float(wall.S_yield.values[-1])
     assert float(cond.F_lower.values[-1]) < 0.95 * cold
+
+
+def test_a_heated_sample_shears_whole_down_to_min_locked():
+    """Glass under 1000 Pa, u_L 0 → 2.5 m/s in 0.5 s (the paper's largest-mass case): the cold
+    interface settles at 0.405 M_T, the heated one loses most of its strength and the layer
+    grows through the sample. It is held where the locked mass falls to
+    ``physics.min_locked`` of M_T, against a stress far above its heated strength (measured
+    S_yield = 102 Pa under S = 510 Pa), and a smaller min_locked holds it lower by exactly
+    the difference: the answer depends on the numerical floor only by that mass."""
+    MT = GLASS.M_T
+    for frac in (0.01, 0.005):
+        sets = ["run.points=16", "cell.N=1000.0", "history.u_L=[[0.0, 0.0], [0.5, 2.5]]", "run.t_max=10",
+                CONDUCTING, f"physics.min_locked={frac}"]
+        res = _run(sets)
+        assert res.status == "steady"
+        ds = res.dataset
+        assert float(ds.M_s.values[-1]) == pytest.approx(MT * (1.0 - frac), rel=1e-12)
+        assert float(ds.S_yield.values[-1]) < 0.3 * float(ds.F_lower.values[-1])  # it would yield on

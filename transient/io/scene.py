@@ -25,7 +25,9 @@
                  (docs/model.md §13: it then carries a temperature of its own, continuous
                  with the shear layer, and yields under σ_yy − p_c(ν, T));
                  conduction_cells = K_l, cells of that locked layer's conduction grid
-                 (integer 4 … 512, 32; docs/numerics.md §15)
+                 (integer 4 … 512, 32; docs/numerics.md §15);
+                 min_locked = fraction of M_T (0 … 0.1, 0.01): with a conducting
+                 interface, the locked mass below which the whole sample counts as shearing
                  vertical_inertia = true|false (false): the vertical momentum balance in time
                  (compaction and dilation waves; load mode, complete shearing; atol_u then
                  also applies to v, and atol_lnT, as a relative tolerance, to p_c + N_f)

@@ -113,6 +113,10 @@ EVENT_MARGIN = 1e-6
 #: with G0 = 0, so that the constraint is restored within τ_G, whichever way the natural
 #: speed points; within it the constraint is kept where it was entered (G0 = G)
 VIOLATION = 10.0 * EVENT_MARGIN
+#: at a wall-like interface the whole sample counts as shearing (the interface is held) once
+#: the locked mass is below this fraction of M_T; a conducting one uses ``physics.min_locked``
+#: (0.01: its K_l conduction cells would become ever thinner and stiffer, docs/numerics.md §15)
+MIN_LOCKED_WALL = 1e-9
 
 
 @jit
@@ -277,8 +281,8 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
 
     Kl: cells of the locked layer's conduction grid (0: a wall-like interface, y has 2K + 1
     entries and none of the locked part runs); Pl its parameter vector (the lower plate's
-    e_w); lk (4), lnu (K_l), Dl: work arrays (the interface face, the cells' ν, the grid's
-    diagnostics). Mfix: NaN, or an interface speed (kg m⁻² s⁻¹) to impose instead of the law
+    e_w); lk (5), lnu (K_l), Dl: work arrays (the interface face, the cells' ν, the grid's
+    diagnostics; lk[4] the fraction of M_T below which the locked layer counts as gone). Mfix: NaN, or an interface speed (kg m⁻² s⁻¹) to impose instead of the law
     (the Jacobian of a moving set at fixed Ṁ_s)."""
     Ms = y[2 * K]
     dm = Ms / K
@@ -316,7 +320,7 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
     # law creeps at |∂u/∂y| ~ ε over a wide range of M_s near a curve's end, so a threshold
     # on the rate fixed the settled M_s only to within that range (8–17 % at 1000 Pa).
     Sc = frictional_stress(nu_at_bottom_wall(D), P) * P[op.SINPHI]
-    full = Ms >= MT * (1.0 - 1e-9)
+    full = Ms >= MT * (1.0 - lk[4])
     rate = 0.0
     evs[0] = -1.0
     evs[1] = -1.0
@@ -362,7 +366,7 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
         if law == LAW_YIELD:
             # events: the interface would have to move back up; the whole sample shears
             evs[0] = -v / MT
-            evs[1] = Ms / MT - (1.0 - 1e-9)
+            evs[1] = Ms / MT - (1.0 - lk[4])
         else:
             # events: the interface would have to move down; only the seed is left
             evs[0] = v / MT
@@ -582,7 +586,10 @@ class LockedLayerPDE(ShearModel):
         if self.Kl:
             self.extra_names = ("M_s",) + tuple(f"lnT_locked_{i}" for i in range(self.Kl))
         self.P_plate = param_vector(mat, physics, bottom="plate")  # the locked grid's lower plate
-        self._lk = np.zeros(4)
+        # the interface face [K_l, M_T, ν_0, ν_1] (written per evaluation) and the fraction of
+        # M_T below which the locked layer counts as gone: the whole sample shears
+        self._lk = np.zeros(5)
+        self._lk[4] = float(physics.min_locked) if self.Kl else MIN_LOCKED_WALL
         self._lnu = np.zeros(self.Kl)
         self._Dl = new_locked_diag(max(self.Kl, 2))
         T_l0 = float(T_in) if T_locked0 is None else float(T_locked0)
@@ -804,7 +811,7 @@ class LockedLayerPDE(ShearModel):
                 # held exactly there, so that no event of the held set can fire again at once
                 self.law = LAW_HELD
                 y = y.copy()
-                y[2 * K] = self.mat.M_T * (1.0 - 1e-9) if law0 == LAW_YIELD else self.M_seed
+                y[2 * K] = self.mat.M_T * (1.0 - self._lk[4]) if law0 == LAW_YIELD else self.M_seed
                 self.M_s = float(y[2 * K])
             elif self.law == LAW_YIELD and self._raw_events(K, LAW_HELD)(t, y)[0] > VIOLATION:
                 self.law = LAW_HELD_OVER  # restoring the line, the stress fell faster by itself
@@ -837,12 +844,12 @@ class LockedLayerPDE(ShearModel):
         K = self._split(y)
         law = self.law if law is None else law
         L = self.locked
-        lk = np.zeros(4)
+        lk = self._lk.copy()
         wl0 = wl1 = 0.0
         if self.Kl:
             nu_l = np.empty(self.Kl)
             locked_cell_nu(float(y[2 * K]), self.mat.M_T, L.nu, L.dmb, nu_l)
-            lk[:] = self.Kl, self.mat.M_T, nu_l[0], nu_l[1]
+            lk[:4] = self.Kl, self.mat.M_T, nu_l[0], nu_l[1]
             wl0, wl1 = float(y[2 * K + 1]), float(y[2 * K + 2])
         return float(_gap(law, y[K - 1], y[K - 2], y[2 * K - 1], y[2 * K - 2], float(y[2 * K]), K, self.N(t),
                           self.u_L(t), self.P, L.nu, L.kind, L.dmb, self.lawp, np.empty(NWALL), lk, wl0, wl1))

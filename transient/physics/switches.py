@@ -56,6 +56,13 @@ class Physics:
         K_l, the cells of equal mass of a conducting locked layer's conduction grid
         (transient model; integer in [4, 512], default 32: the penetration depth to 1e-4,
         docs/numerics.md §15). Unused with interface_energy = "wall".
+    min_locked:
+        with a conducting interface, the locked mass (fraction of M_T, in (0, 0.1], default
+        0.01) below which the whole sample counts as shearing and the interface is held: the
+        K_l conduction cells of a vanishing locked layer would be ever thinner and stiffer (with
+        1e-9, the wall value, a start-up at 1000 Pa and 2.5 m/s fails at 0.89 M_T). A run that
+        reports M_s = (1 − min_locked) M_T and ``interface`` held shears the whole sample; the
+        answer depends on it only by that mass (docs/numerics.md §15). Unused at a wall.
     vertical_inertia:
         off (default): the vertical momentum is quasi-static, ν follows from the
         normal-stress balance p_c + N_f = N + g m (docs/model.md §5.2). On: the vertical
@@ -85,6 +92,7 @@ class Physics:
     vertical_inertia: bool = False
     interface_energy: str = "wall"
     conduction_cells: int = 32
+    min_locked: float = 0.01
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -107,6 +115,9 @@ class Physics:
         if isinstance(c, bool) or not isinstance(c, int) or not (4 <= c <= 512):
             raise ParameterError(f"parameter 'physics.conduction_cells' = {c!r} is outside the allowed range: an "
                                  "integer in [4, 512]")
+        if isinstance(self.min_locked, bool) or not (0.0 < self.min_locked <= 0.1):
+            raise ParameterError(f"parameter 'physics.min_locked' = {self.min_locked!r} is outside the allowed range "
+                                 "(0, 0.1] (a fraction of M_T)")
         if not (self.T_floor >= 0 and math.isfinite(self.T_floor)):
             raise ParameterError(f"parameter 'T_floor' = {self.T_floor!r} m2 s-2 is outside the allowed range >= 0")
         if not (self.eps_shear >= 0):
