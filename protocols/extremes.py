@@ -18,7 +18,9 @@ rings for ~0.2 s on the acoustic time, which the stepper resolves.
 And with a locked layer (transient.locked: overconsolidated glass, ν1 = 0.58, 24 cells in
 the shear layer): a u_L jump 0 → 5 m/s at t = 0; a ramp to 1 m/s in 0.2 s (block sliding
 through the seed layer first); n = 80 at 1000 Pa; N ×10 (160 → 1600 Pa)
-and ÷10 (1000 → 100 Pa) after the layer has formed; a loose packing (ν = 0.50) under 1e4 Pa.
+and ÷10 (1000 → 100 Pa) after the layer has formed; a loose packing (ν = 0.50) under 1e4 Pa;
+and the conducting interface (docs/model.md §13) at 1000 Pa and 0.25 m/s, where only the heated
+locked material yields (steady layer over the exact conductance of the locked packing below).
 
 Each case is a scene (transient.scene) run by ``transient.run.run_scene`` to steady state,
 BDF at rtol = 1e-6, with a wall-time cap; each writes its netCDF file into
@@ -38,7 +40,8 @@ The table (stdout and ``outputs/extremes.csv``): case, outcome, cells, steps, re
 steps, Newton failures, Jacobians, LU factorisations, failed evaluations, restarts, run
 time, S and H with the steady solver's values, the budget residuals, and the message.
 
-Run time: ~2 min on 2 cores (measured 101 s whole process with another job on the machine;
+Run time: ~3 min on 2 cores (measured 159 s whole process, 89 s of it the plate case, whose
+settling time depends on the machine's arithmetic: docs/performance.md §6;
 ``--quick``: a subset in ~30 s). The loose locked case runs at t_i = 1e-5 s; under the default
 limit it settles too but takes about 200 s (``--only loose --set physics.yield_time=0 --cap 600``,
 docs/numerics.md §11.1).
@@ -52,6 +55,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -81,9 +85,11 @@ def main(argv=None):
         ap.error(str(e))
     a.out.mkdir(parents=True, exist_ok=True)
     # warm-up: numba compilation is reported apart, not charged to the first case
+    # (in a directory of its own, so that two runs of the protocol do not share its files)
     w0 = time.perf_counter()
-    run_case(CASES[0], K=8, cap=a.cap, out=Path("/tmp") / "transient-extremes-warmup")
-    run_case(CASES[-5], K=8, cap=a.cap, out=Path("/tmp") / "transient-extremes-warmup")
+    with tempfile.TemporaryDirectory(prefix="transient-extremes-warmup-") as tmp:
+        run_case(CASES[0], K=8, cap=a.cap, out=Path(tmp))
+        run_case(next(c for c in CASES if c.prep != "none"), K=8, cap=a.cap, out=Path(tmp))
     print(f"# warm-up (compile / cache load) {time.perf_counter() - w0:.1f} s", flush=True)
     print(f"# extremes: BDF rtol {RTOL:g}, cap {a.cap:g} s per case", flush=True)
     rows = []

@@ -21,12 +21,18 @@ mapped against u_L at those two masses (where the layer is on its curve) and in 
 (0.02 M_T, where yield starts). The locked profile at the plateau state is compared
 with the analytic one (penetration depth ∫T dz/T_i against 3ℓ/2 and the finite-layer value),
 and the conduction grid's error is measured from 8 to 128 cells at the interface temperature.
+Then the two paper cases in time (glass): start-ups from rest, u_L ramped in 1 s, 16 cells, with
+both interfaces (the transient locked model, its conducting locked layer on 32 cells), against
+the steady crossing on the same grid.
 
 Output: outputs/locked_heating.png (S(M_s) and the yield line, both interfaces, two loads;
-the locked profile against the analytic one; Π against u_L; the grid convergence) and
-outputs/locked_heating.csv (the table of masses). A table on stdout.
+the locked profile against the analytic one; Π against u_L; the grid convergence; M_s(t),
+S(t) and the heated strength of the start-ups) and
+outputs/locked_heating.csv (the table of masses), outputs/locked_heating_time.csv (the
+start-ups). A table on stdout.
 
-Run time: about 1 min on 2 cores (steady solves only; the first call compiles).
+Run time: about 3.5 min (212 s whole process on a 2-core machine; of it 1 min of steady solves,
+the conducting start-up at 160 Pa about 2 min; the first call compiles).
 
 Usage: ``python protocols/locked_heating.py [--out DIR] [--cells K]``
 """
@@ -41,6 +47,8 @@ from transient.discrete.parameters import param_vector
 from transient.discrete.locked_conduction import steady_locked_profile
 from transient.experiments.locked_heating import (crossing, interface_state, penetration, scan,
                                                  zero_friction_depth)
+from transient.experiments.run import run_scene
+from transient.io.scene import load_scene
 from transient.io.figures import MARKERS, PALETTE, figure, legend_outside
 from transient.physics.locked_heat import analytic_profile, conduction_length
 from transient.physics.params import material
@@ -54,6 +62,20 @@ U_MAP = np.geomspace(0.001, 3.0, 15)  # m/s, Π against u_L
 FRACTIONS = np.concatenate([np.arange(0.02, 0.96, 0.025), [0.97, 0.98, 0.99, 0.995]])  # M_s/M_T scanned
 THIN = 0.02  # M_s/M_T of the thin layer of the Π map
 GRID = (8, 16, 32, 64, 128)  # cells of the locked conduction grid, convergence
+# in time: the paper's two cases started from rest, both interfaces (the transient locked model)
+TIME_SCENE = Path(__file__).resolve().parent / "scenes" / "partial_glass.toml"
+TIME_CELLS = 16  # cells of the shear layer in time (the steady crossing is recomputed on them)
+TIME_RAMP = 1.0  # s, u_L ramped from rest to the case's speed
+TIME_MAX = 20.0  # s, the runs stop when settled
+
+
+def write_csv(path, rows):
+    """The rows (dicts of one set of keys) as CSV, floats to 6 significant digits."""
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
 def main():
@@ -92,11 +114,7 @@ def main():
                 print(f"{name:11s} {N:6g} {uL:5g} {row['Ms_wall']:9.4f} {row['how_wall']:>10s} "
                       f"{row['Ms_conducting']:9.4f} {row['how_conducting']:>10s} {row['T_i_wall']:9.3g} "
                       f"{row['T_i_conducting']:9.3g} {row['Pi_conducting']:8.3g}")
-    with open(a.out / "locked_heating.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_csv(a.out / "locked_heating.csv", rows)
 
     # Π against u_L at the paper's masses and in a thin layer (conducting interface) ------------
     # (a state beyond its curve's end, ∂u/∂y ≥ 0 at the bottom, is no physical layer: masked)
@@ -153,8 +171,33 @@ def main():
     print("# locked grid: cells " + " ".join(f"{k:d}" for k in GRID) + "; max |T − T_an|/T_i "
           + " ".join(f"{e:.3g}" for e in errs) + "; orders " + " ".join(f"{o:.2f}" for o in np.log2(errs[:-1] / errs[1:])))
 
+    # in time: start-ups from rest, both interfaces ------------------------------------
+    runs = {}
+    trows = []
+    for N, uL, frac, label in CASES:
+        for cond in (False, True):
+            sets = [f"run.points={TIME_CELLS}", f"cell.N={N}", f"history.u_L=[[0.0, 0.0], [{TIME_RAMP}, {uL}]]",
+                    f"run.t_max={TIME_MAX}", "output.interval=0.01"]
+            if cond:
+                sets.append('physics.interface_energy="conducting"')
+            res = run_scene(load_scene(TIME_SCENE, sets=sets), None, progress=False, figure=False)
+            ds = res.dataset
+            st = scan(mat, N, uL, FRACTIONS, conducting=cond, points=TIME_CELLS)
+            M_st, how = crossing(mat, N, uL, st, conducting=cond, points=TIME_CELLS)
+            runs[(N, cond)] = (ds, M_st / mat.M_T, how)
+            trows.append({"N_Pa": N, "u_L_m_s": uL, "interface": "conducting" if cond else "wall", "status": res.status,
+                          "t_end_s": float(ds.time[-1]), "Ms_end": float(ds.M_s[-1]) / mat.M_T,
+                          "Ms_largest": float(ds.M_s.max()) / mat.M_T, "S_end_Pa": float(ds.S[-1]),
+                          "Ms_steady_same_grid": M_st / mat.M_T, "how_steady": how})
+            print(f"# in time: glass {N:g} Pa, 0 -> {uL:g} m/s in {TIME_RAMP:g} s, {TIME_CELLS} cells, "
+                  f"{'conducting' if cond else 'wall'}: {res.status} at t = {float(ds.time[-1]):.3g} s, "
+                  f"M_s = {float(ds.M_s[-1]) / mat.M_T:.4f} M_T (largest {float(ds.M_s.max()) / mat.M_T:.4f}); "
+                  f"steady on the same grid: {M_st / mat.M_T:.4f} M_T ({how}); paper ({label}): {frac}")
+
+    write_csv(a.out / "locked_heating_time.csv", trows)
+
     # figure -------------------------------------------------------------------------
-    with figure(a.out / "locked_heating.png", 2, 2, figsize=(12, 9)) as (fig, ax):
+    with figure(a.out / "locked_heating.png", 3, 2, figsize=(14, 13)) as (fig, ax):
         a0 = ax[0, 0]
         for i, (N, uL, frac, label) in enumerate(CASES):
             for cond, ls in ((False, "-"), (True, "--")):
@@ -169,7 +212,7 @@ def main():
                         color=PALETTE[2 * i])
         a0.set_xlabel(r"$M_s/M_T$")
         a0.set_ylabel(r"$S/N$, $S_y/N$")
-        a0.set_title("glass: layer stress and strength below it")
+        a0.set_title("glass: stress and strength")
         legend_outside(a0, side="right")
         a1 = ax[0, 1]
         for i, N in enumerate(prof):
@@ -199,7 +242,7 @@ def main():
         a2.axhline(0.01, c="0.3", lw=0.8, ls=":")
         a2.set_xlabel(r"$u_L$ (m/s)")
         a2.set_ylabel(r"$\Pi = p_c(\nu_1, T_i)/\sigma_b$")
-        a2.set_title("strength lost at the interface (conducting)")
+        a2.set_title("strength lost (conducting)")
         legend_outside(a2, side="right")
         a3 = ax[1, 1]
         g = np.array(GRID, float)
@@ -209,6 +252,26 @@ def main():
         a3.set_ylabel("error")
         a3.set_title("conduction grid against the analytic profile")
         legend_outside(a3, side="right")
+        a4, a5 = ax[2, 0], ax[2, 1]
+        for i, (N, uL, frac, label) in enumerate(CASES):
+            for cond, ls in ((False, "-"), (True, "--")):
+                ds, M_st, how = runs[(N, cond)]
+                t = ds.time.values
+                name = f"{N:g} Pa, {uL:g} m/s, {'conducting' if cond else 'wall'}"
+                a4.plot(t, ds.M_s.values / mat.M_T, c=PALETTE[2 * i], ls=ls, label=name)
+                a4.axhline(M_st, c=PALETTE[2 * i], lw=0.8, ls=":")
+                a5.plot(t, ds.S.values / N, c=PALETTE[2 * i], ls=ls, label=f"$S/N$, {name}")
+                if cond:
+                    a5.plot(t, ds.S_yield.values / N, c=PALETTE[2 * i + 1], ls=ls, label=f"$S_y/N$ (heated), {N:g} Pa")
+            a4.annotate(f"paper: {label} {frac}", (0.02 * TIME_MAX, frac + 0.02), fontsize=10, color=PALETTE[2 * i])
+        a4.set_xlabel(r"$t$ (s)")
+        a4.set_ylabel(r"$M_s/M_T$")
+        a4.set_title(f"start-ups, {TIME_CELLS} cells (dotted: steady)")
+        legend_outside(a4, side="right")
+        a5.set_xlabel(r"$t$ (s)")
+        a5.set_ylabel(r"$S/N$, $S_y/N$")
+        a5.set_title("stress and heated strength")
+        legend_outside(a5, side="right")
         fig.suptitle("PT energy conducted into an overconsolidated locked layer (ν1 = 0.58), table 2, "
                      f"{K} cells in the shear layer")
     print(f"wrote {a.out / 'locked_heating.png'}")

@@ -115,6 +115,11 @@ CASES = [
     # (docs/numerics.md §11.1, README "Known limitations").
     Case("locked: loose (nu = 0.50) under 1e4 Pa", prep="loose", nu1=0.50, N=1e4,
          u=[[0.0, 0.0], [2.0, 1.0]], phys={"yield_time": 1e-5}),
+    # the conducting interface (docs/model.md §13): the heated locked material yields, the cold
+    # one would not (only the seed shears at a wall-like interface); compared with the steady
+    # layer over the exact conductance of the uniform locked packing below it
+    Case("locked, conducting interface: 1000 Pa, u_L ramp 0 -> 0.25 m/s in 0.5 s", prep="overconsolidated",
+         N=1000.0, u=[[0.0, 0.0], [0.5, 0.25]], phys={"interface_energy": "conducting"}),
 ]
 
 
@@ -176,6 +181,18 @@ def budget_residuals(last) -> tuple[float, float]:
     return res_P, res_E
 
 
+def _conductance(mat, ph, last) -> float:
+    """H_l (kg/m³) of the locked layer below a settled record's interface, as a uniform packing
+    of its mean ν and its height H − Δ (m), with a conducting interface; 0 at a wall-like one."""
+    if ph.interface_energy != "conducting":
+        return 0.0
+    from ..physics.locked_heat import interface_conductance
+
+    h = float(last.H) - float(last.Delta)
+    nu = (mat.M_T - float(last.M_layer)) / (mat.rho_p * h)
+    return float(interface_conductance(mat, nu, h))
+
+
 def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = Path("outputs"), sets=()) -> dict:
     """Run one case to steady state (or failure / cap) and compare it with the steady solver;
     ``sets``: scene overrides for the case (``case_scene``).
@@ -225,7 +242,8 @@ def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = Path("
         else:
             M_lay = float(last.M_layer)
             row["M_s_over_M_T"] = float(last.M_s) / mat.M_T
-            s = steady.solve_layer(mat, uL, M=M_lay, N=N, points=K, physics=ph, bottom="interface")
+            s = steady.solve_layer(mat, uL, M=M_lay, N=N, points=K, physics=ph, bottom="interface",
+                                   bottom_conductance=_conductance(mat, ph, last))
             # the locked height below the layer is the transient's own; the layer's is compared
             H_ref = float(last.H) - float(last.Delta) + s.H if float(last.M_s) > 0 else float(last.H)
         row["S_steady"], row["H_steady"] = s.S, H_ref
@@ -237,7 +255,8 @@ def run_case(c: Case, K: int | None = None, cap: float = CAP, out: Path = Path("
         try:
             M = mat.M_T if c.prep == "none" else float(last.M_layer)
             bottom = "plate" if c.prep == "none" else "interface"
-            s = steady.solve_layer(mat, uL, M=M, N=N, points=K, physics=ph, bottom=bottom, guess=g)
+            s = steady.solve_layer(mat, uL, M=M, N=N, points=K, physics=ph, bottom=bottom, guess=g,
+                                   bottom_conductance=0.0 if c.prep == "none" else _conductance(mat, ph, last))
             H_ref = s.H if c.prep == "none" else float(last.H) - float(last.Delta) + s.H
             row["S_steady"], row["H_steady"] = s.S, H_ref
             msg = "steady solver converged only from the settled transient state as the guess"
