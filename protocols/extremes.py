@@ -23,7 +23,8 @@ and the conducting interface (docs/model.md §13) at 1000 Pa and 0.25 m/s, where
 locked material yields (steady layer over the exact conductance of the locked packing below).
 
 Each case is a scene (transient.scene) run by ``transient.run.run_scene`` to steady state,
-BDF at rtol = 1e-6, with a wall-time cap; each writes its netCDF file into
+BDF at rtol = 1e-6 (1e-8 under the 10 kg/m² plate: at 1e-6 its mode keeps ringing at the
+stepper's noise, docs/performance.md §6), with a wall-time cap; each writes its netCDF file into
 ``outputs/extremes/`` (status attribute ``steady``, ``finished``, ``interrupted`` or
 ``failed: <diagnostic>``; never NaN). The settled state is compared with the steady solver
 on the same grid and with the same regularisation: for complete shearing
@@ -40,8 +41,7 @@ The table (stdout and ``outputs/extremes.csv``): case, outcome, cells, steps, re
 steps, Newton failures, Jacobians, LU factorisations, failed evaluations, restarts, run
 time, S and H with the steady solver's values, the budget residuals, and the message.
 
-Run time: ~3 min on 2 cores (measured 159 s whole process, 89 s of it the plate case, whose
-settling time depends on the machine's arithmetic: docs/performance.md §6;
+Run time: ~2 min on 2 cores (measured 121 s whole process, quiet;
 ``--quick``: a subset in ~30 s). The loose locked case runs at t_i = 1e-5 s; under the default
 limit it settles too but takes about 200 s (``--only loose --set physics.yield_time=0 --cap 600``,
 docs/numerics.md §11.1).

@@ -1,7 +1,7 @@
 """Stiff and extreme cases (protocols/extremes.py): one test per case.
 
 Each case of the protocol's table is run here as it is there (its scene through
-``run_scene``, BDF at rtol 1e-6, 32 cells, 24 in a shear layer over a locked layer) and,
+``run_scene``, BDF at rtol 1e-6 (1e-8 under the massive plate), 32 cells, 24 in a shear layer over a locked layer) and,
 unless it is listed as one that stops (``Case.expect = "failed"``: the analytic limit's
 switches from a cold bed), must settle: status ``steady``, no NaN in the file, S and H within 1e-5 of the steady
 solver on the same grid with the same regularisation, momentum and PT-energy budgets

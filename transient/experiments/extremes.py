@@ -3,7 +3,7 @@ with the steady solver (used by ``protocols/extremes.py`` and ``tests/test_extre
 
 Each :class:`Case` overrides the default scene (glass, N = 1000 Pa, u_L ramped from rest to
 1.2 m/s in 0.2 s, T = 1e-8 m²/s² at rest) in one respect; :func:`run_case` runs it (BDF,
-rtol 1e-6, 32 cells, 24 in a shear layer over a locked layer, with a wall-time limit) and
+rtol 1e-6 (1e-8 under the massive plate), 32 cells, 24 in a shear layer over a locked layer, with a wall-time limit) and
 returns a row of the table: outcome (``settled``, ``not settled``, ``failed``, ``capped``),
 the stepper's statistics, S and H against the steady solver on the same grid with the same
 regularisation (at the load N + plate_mass g where a case has a massive upper plate), and the
@@ -58,6 +58,7 @@ class Case:
     quick: bool = False
     expect: str = "settled"
     plate_mass: float = 0.0  # kg/m², the upper plate's mass (with physics.vertical_inertia)
+    rtol: float = 0.0  # the case's relative tolerance; 0: the suite's RTOL
 
     @property
     def slug(self) -> str:
@@ -94,8 +95,12 @@ CASES = [
     # vertical inertia: the load step sends a compaction wave through the layer (docs/model.md §12)
     Case("inertia: N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]],
          phys={"vertical_inertia": True}, quick=True),
+    # under a massive plate at rtol 1e-6, BDF's own noise keeps the plate's mode ringing at
+    # ~1e-5 of S after the ring-down, above the steady criterion (1e-7): the run then settles
+    # only when the steps happen to grow long enough to damp it (t = 4.45 s on one machine,
+    # 12.1 s and 202,621 steps on another). At 1e-8 it settles after the ring-down on both.
     Case("inertia, plate 10 kg/m2: N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]],
-         phys={"vertical_inertia": True}, plate_mass=10.0),
+         phys={"vertical_inertia": True}, plate_mass=10.0, rtol=1e-8),
     Case("T0 at the floor (T_floor)", T0=-1.0, quick=True),
     Case("glass-fr100", preset="glass-fr100"),
     # with a locked layer (overconsolidated unless stated)
@@ -152,7 +157,7 @@ def case_scene(c: Case, K: int, sets=()):
         lines.append(f"nu1 = {_toml(c.nu1)}")
     lines += ["[history]", f"u_L = {_toml(c.u)}", f"N = {_toml(c.N)}"]
     lines += ["[physics]"] + [f"{k} = {_toml(v)}" for k, v in c.phys.items()]
-    lines += ["[run]", 'until = "steady"', f"t_max = {_toml(c.t_max)}", f"points = {K}", f"rtol = {_toml(RTOL)}",
+    lines += ["[run]", 'until = "steady"', f"t_max = {_toml(c.t_max)}", f"points = {K}", f"rtol = {_toml(c.rtol or RTOL)}",
               f"steady_window = {_toml(c.window)}"]
     lines += ["[output]", "interval = 0.05"]
     sc = load_scene(text="\n".join(lines) + "\n")
