@@ -37,7 +37,8 @@ and in time (error ∝ rtol^p, least squares over rtol 1e-3 … 1e-8).
 Run time (2 cores, numba caches warm): ~4 min for the full set (measured 229 s; ~1.5 min of
 it the capped explicit and implicit py-pde runs with their compilation), ~1.5 min with
 ``--quick`` (measured 85 s). Timings are wall and CPU (process) time; on a shared machine
-trust the CPU column.
+trust the CPU column. Each start-up of our implicit solvers is capped at 60 s of wall time (``STARTUP_CAP``):
+a run whose step collapses is recorded as capped (open markers), not waited for.
 
 Usage: ``python protocols/work_precision.py [--quick] [--explicit-cap S] [--out DIR]``
 """
@@ -69,6 +70,9 @@ STEADY_GRIDS = [16, 32, 64, 128, 256, 512, 1024]
 RADAU_K = 64
 EXPLICIT = [(16, 1e-6), (16, 1e-9), (32, 1e-9)]  # (cells, tolerance)
 EXPLICIT_CAP = 30.0  # s of wall time per explicit run (compilation excluded)
+# s of wall time per implicit start-up: a run whose step collapses (BDF at rtol 1e-3 on 128
+# cells did on one machine, docs/performance.md §5) is recorded as capped, not waited for
+STARTUP_CAP = 60.0
 IMPLICIT_DT = [1e-3, 1e-5, 1e-7, 1e-9]  # s
 IMPLICIT_K = 16
 IMPLICIT_CAP = 20.0  # s
@@ -104,7 +108,7 @@ def main(argv=None):
                     help="output directory (default: outputs/)")
     a = ap.parse_args(argv)
     P = dict(GRIDS=GRIDS, RTOLS=RTOLS, REF_GRIDS=REF_GRIDS, STEADY_GRIDS=STEADY_GRIDS, RADAU_K=RADAU_K,
-             EXPLICIT=EXPLICIT, EXPLICIT_CAP=EXPLICIT_CAP, IMPLICIT_DT=IMPLICIT_DT, SCIPY=SCIPY,
+             EXPLICIT=EXPLICIT, EXPLICIT_CAP=EXPLICIT_CAP, STARTUP_CAP=STARTUP_CAP, IMPLICIT_DT=IMPLICIT_DT, SCIPY=SCIPY,
              VOLUME_GRIDS=VOLUME_GRIDS)
     if a.quick:
         P.update(QUICK)
@@ -193,13 +197,15 @@ def main(argv=None):
     T1 = max(OBS_TIMES)
     for K in P["GRIDS"]:
         for rtol in P["RTOLS"]:
-            r = bt.run_bdf(eq, bt.rest_state(eq, K), T1, OBS_TIMES, rtol=rtol)
+            r = bt.run_bdf(eq, bt.rest_state(eq, K), T1, OBS_TIMES, rtol=rtol, cap=P["STARTUP_CAP"])
             record("startup", r, errs1(r))
     for rtol in P["RTOLS"]:
-        r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T1, OBS_TIMES, rtol=rtol, cls=RadauSolver)
+        r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T1, OBS_TIMES, rtol=rtol, cls=RadauSolver,
+                       cap=P["STARTUP_CAP"])
         record("startup", r, errs1(r))
     for rtol in P["RTOLS"]:
-        r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T1, OBS_TIMES, rtol=rtol, cls=CVODESolver)
+        r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T1, OBS_TIMES, rtol=rtol, cls=CVODESolver,
+                       cap=P["STARTUP_CAP"])
         record("startup", r, errs1(r))
     for K, rtol in P["SCIPY"]:
         r = bt.run_scipy_dense(eq, bt.rest_state(eq, K), T1, OBS_TIMES, rtol=rtol)
