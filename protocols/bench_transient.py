@@ -114,16 +114,21 @@ def main(argv=None):
     # --- BDF / Radau start-up ------------------------------------------------------
     obs_t = [0.1, 0.3, 1.0, 2.0, T_END]
     runs = {}
-    for rtol, cls in [(RTOL, BDFSolver), (1e-8, BDFSolver), (RTOL, RadauSolver), (RTOL, CVODESolver),
-                      (1e-7, CVODESolver)]:
+    # "BDF-SuperLU": the same BDF with scipy's own sparse LU of the Newton matrix (the
+    # baseline of the banded LU, transient/solve/banded.py), side by side in this run
+    for rtol, cls, kw in [(RTOL, BDFSolver, None), (RTOL, BDFSolver, {"banded": False}), (1e-8, BDFSolver, None),
+                          (RTOL, RadauSolver, None), (RTOL, CVODESolver, None), (1e-7, CVODESolver, None)]:
         if a.quick and cls is RadauSolver:
             continue
-        r = run_bdf(eq, rest_state(eq, K), T_END, obs_t, rtol=rtol, cls=cls)
+        r = run_bdf(eq, rest_state(eq, K), T_END, obs_t, rtol=rtol, cls=cls, solver_kw=kw,
+                    name="BDF-SuperLU" if kw else None)
         runs[(r.method, rtol)] = r
         show(row("start-up", r, abs(r.value(T_END) - S_ss) / S_ss, "S(5 s) vs steady/S_ss"))
     bdf = runs[("BDF", RTOL)]
+    slu = runs[("BDF-SuperLU", RTOL)]
     cv = runs[("CVODE", RTOL)]
-    print(f"stepping at rtol {RTOL:g}: BDF {bdf.wall:.3f} s wall / {bdf.cpu:.3f} s CPU ({bdf.steps} steps), "
+    print(f"stepping at rtol {RTOL:g}: BDF {bdf.wall:.3f} s wall / {bdf.cpu:.3f} s CPU ({bdf.steps} steps; "
+          f"with SuperLU {slu.cpu:.3f} s CPU, {slu.steps} steps), "
           f"CVODE {cv.wall:.3f} s / {cv.cpu:.3f} s ({cv.steps} steps); target <= 0.3 s with S error <= 3e-8",
           flush=True)
     print(f"BDF rtol {RTOL:g}: S(5 s) = {bdf.value(T_END):.10g} Pa, steady {S_ss:.10g} Pa; "

@@ -224,14 +224,16 @@ def tolerances(rtol: float) -> dict:
 
 
 def run_bdf(eq, state, t_end, times=(), *, rtol=RTOL, cls=BDFSolver, name=None, t_start=0.0,
-            cap: float | None = None) -> Run:
+            cap: float | None = None, solver_kw: dict | None = None) -> Run:
     """Integrate with BDFSolver/RadauSolver; rhs evaluations include the 8 per block Jacobian.
-    ``cap``: optional wall-time limit, s (the run then ends with status "capped")."""
+    ``cap``: optional wall-time limit, s (the run then ends with status "capped");
+    ``solver_kw``: further arguments of the solver (e.g. ``banded=False``)."""
     K = state.data.shape[1]
     run = Run(name or cls.__name__.replace("Solver", ""), rtol, K)
     if cls is CVODESolver and name is None:
         run.method = "CVODE"
-    solver = cls(eq, **tolerances(rtol), **({"max_order": CVODE_MAX_ORDER} if cls is CVODESolver else {}))
+    solver = cls(eq, **tolerances(rtol), **({"max_order": CVODE_MAX_ORDER} if cls is CVODESolver else {}),
+                 **(solver_kw or {}))
     st = state.copy()
     obs_times = sorted(set(times) | {t_end})
     trackers = [_Observer(eq, obs_times, run)]

@@ -3,7 +3,7 @@ with the steady solver (used by ``protocols/extremes.py`` and ``tests/test_extre
 
 Each :class:`Case` overrides the default scene (glass, N = 1000 Pa, u_L ramped from rest to
 1.2 m/s in 0.2 s, T = 1e-8 m²/s² at rest) in one respect; :func:`run_case` runs it (BDF,
-rtol 1e-6 (1e-8 under the massive plate), 32 cells, 24 in a shear layer over a locked layer, with a wall-time limit) and
+rtol 1e-6 (1e-8 for the two cases with vertical inertia), 32 cells, 24 in a shear layer over a locked layer, with a wall-time limit) and
 returns a row of the table: outcome (``settled``, ``not settled``, ``failed``, ``capped``),
 the stepper's statistics, S and H against the steady solver on the same grid with the same
 regularisation (at the load N + plate_mass g where a case has a massive upper plate), and the
@@ -93,8 +93,11 @@ CASES = [
     Case("N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]], quick=True),
     Case("N jump /10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 100.0]]),
     # vertical inertia: the load step sends a compaction wave through the layer (docs/model.md §12)
+    # at rtol 1e-6 when it settled depended on the last bits as under the plate below: at
+    # 2.95 s (25,113 steps) with SuperLU, at 3.7 s (41,794) with the banded LU, which rounds
+    # differently; at 1e-8 it settles at 3.05 s (30,022 steps, less time than at 1e-6)
     Case("inertia: N jump x10 at t = 2 s", N=[[0.0, 1000.0], [2.0, 1000.0], [2.0, 1e4]],
-         phys={"vertical_inertia": True}, quick=True),
+         phys={"vertical_inertia": True}, quick=True, rtol=1e-8),
     # under a massive plate at rtol 1e-6, BDF's own noise keeps the plate's mode ringing at
     # ~1e-5 of S after the ring-down, above the steady criterion (1e-7): the run then settles
     # only when the steps happen to grow long enough to damp it (t = 4.45 s on one machine,

@@ -107,7 +107,9 @@ class ShearModel(PDEBase):
     @property
     def driving_ends(self) -> float:
         """Time (s) after which u_L and N no longer change: before it no state is steady."""
-        return float(self.breakpoints()[-1])
+        # the trackers ask at every step: the last table time of either history (tables are
+        # sorted) is the last breakpoint, without building the sorted union
+        return float(max(self.u_L.t[-1], self.N.t[-1]))
 
     # rates ------------------------------------------------------------------------
     def evaluate(self, data: np.ndarray, t: float, extra=None, context=None) -> Evaluation:

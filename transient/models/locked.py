@@ -382,10 +382,80 @@ def _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, 
 
 
 @jit
+def _column_groups(K, Kl, colour):
+    """Columns of the layer's Jacobian perturbed together: (cols (groups, ≤ n) padded with
+    −1, sizes, single). A single column (single[g]) is differenced on every row; a column
+    of a coloured group only on the rows of its stencil (:func:`_stencil_rows`).
+
+    Coloured (``colour`` and K ≥ 6): u and ln T of the cells above the two lowest, in three
+    groups each (a cell's rates depend on its neighbours only: the operator's stencil,
+    the upper wall on the two top cells); alone: u and ln T of the two lowest cells (the
+    interface law, the interface speed and through it the remap of every cell depend on
+    them), M_s (every cell's mass) and, at a conducting interface, ln T of the two top
+    locked cells (the interface face); the other locked cells in three groups (their
+    conduction grid's stencil). Not coloured: every column alone."""
+    n = 2 * K + 1 + Kl
+    cols = np.full((n, n), -1, np.int64)
+    sizes = np.zeros(n, np.int64)
+    single = np.ones(n, np.bool_)
+    g = 0
+    if colour and K >= 6:
+        for v in range(2):
+            for r in range(3):
+                for jc in range(r, K - 2, 3):
+                    cols[g, sizes[g]] = v * K + jc
+                    sizes[g] += 1
+                single[g] = False
+                g += 1
+        for j in (K - 2, K - 1, 2 * K - 2, 2 * K - 1, 2 * K):
+            cols[g, 0] = j
+            sizes[g] = 1
+            g += 1
+        for jl in range(min(Kl, 2)):
+            cols[g, 0] = 2 * K + 1 + jl
+            sizes[g] = 1
+            g += 1
+        for r in range(3):
+            for jl in range(2 + r, Kl, 3):
+                cols[g, sizes[g]] = 2 * K + 1 + jl
+                sizes[g] += 1
+            if sizes[g] > 0:
+                single[g] = False
+                g += 1
+    else:
+        for j in range(n):
+            cols[g, 0] = j
+            sizes[g] = 1
+            g += 1
+    return cols[:g], sizes[:g], single[:g]
+
+
+@jit
+def _stencil_rows(j, K, Kl, rows):
+    """The rows a coloured column j can reach (the u and ln T rows of the neighbouring cells,
+    or the neighbouring locked cells) into ``rows``; returns how many."""
+    m = 0
+    if j < 2 * K:
+        jc = j % K
+        for i in range(max(jc - 1, 0), min(jc + 2, K)):
+            rows[m] = i
+            rows[m + 1] = K + i
+            m += 2
+    else:
+        jl = j - 2 * K - 1
+        for i in range(max(jl - 1, 0), min(jl + 2, Kl)):
+            rows[m] = 2 * K + 1 + i
+            m += 1
+    return m
+
+
+@jit
 def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk, lnu, Dl,
-                    D, uscale):
-    """Dense Jacobian of ``_layer_rates`` by forward differences (steps as in
-    :func:`transient.discrete.jacobian.du_step`). Under a moving set of the limit the rates
+                    D, uscale, colour=True):
+    """Jacobian of ``_layer_rates`` by forward differences (steps as in
+    :func:`transient.discrete.jacobian.du_step`), dense storage; with ``colour`` the columns
+    whose reach is a stencil are perturbed together (:func:`_column_groups`: 17 evaluations
+    instead of 2K + 1 + K_l at K = 24 and a wall-like interface). Under a moving set of the limit the rates
     are F = F_op(y) + r(y) Ṁ_s(y), with r the remap per unit Ṁ_s (and 1 in the M_s row), and
     Ṁ_s itself a difference quotient (``_limit_rate``): differencing it again at the tiny
     steps the Coulomb smoothing needs would only see its round-off. So there
@@ -393,7 +463,8 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
     differences at a relative 1e-4 over the seven unknowns it depends on (u and ln T of
     the three lowest cells, M_s), the u steps capped at ε_slip/5. A conducting interface
     (K_l > 0) adds the K_l columns ln T_locked (steps 1e-8), evaluated at fixed Ṁ_s through
-    ``_layer_rates(..., Mfix)``, and ln T of the two top locked cells to ∇Ṁ_s."""
+    ``_layer_rates(..., Mfix)``, and ln T of the three top locked cells to ∇Ṁ_s (Ṁ_s
+    depends on the two top ones and on their rates, which reach the third)."""
     n = 2 * K + 1 + Kl
     f0 = np.empty(n)
     f1 = np.empty(n)
@@ -406,17 +477,22 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
     J = np.zeros((n, n))
     yp = y.copy()
     nub = cell_nu(D, K).copy()
-    for j in range(n):
-        if j < K:
-            h = du_step(y[:K], j, uscale, y[2 * K] / K, nub[j], P)
-        elif j < 2 * K:
-            h = 1e-8 * max(abs(y[j]), 1.0)
-        elif j == 2 * K:
-            h = 1e-7 * y[j]
-        else:
-            h = 1e-8 * max(abs(y[j]), 1.0)
-        yp[j] = y[j] + h
-        hh = yp[j] - y[j]
+    cols, sizes, single = _column_groups(K, Kl, colour)
+    hs = np.zeros(n)
+    rows = np.empty(6, np.int64)
+    for g in range(sizes.size):
+        for q in range(sizes[g]):
+            j = cols[g, q]
+            if j < K:
+                h = du_step(y[:K], j, uscale, y[2 * K] / K, nub[j], P)
+            elif j < 2 * K:
+                h = 1e-8 * max(abs(y[j]), 1.0)
+            elif j == 2 * K:
+                h = 1e-7 * y[j]
+            else:
+                h = 1e-8 * max(abs(y[j]), 1.0)
+            yp[j] = y[j] + h
+            hs[j] = yp[j] - y[j]
         if moving and Kl > 0:
             _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk,
                          lnu, Dl, Md0 if math.isfinite(Md0) else 0.0, f1, D, evs)
@@ -431,9 +507,16 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
         else:
             _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk,
                          lnu, Dl, nan, f1, D, evs)
-        for i in range(n):
-            J[i, j] = (f1[i] - f0[i]) / hh
-        yp[j] = y[j]
+        for q in range(sizes[g]):
+            j = cols[g, q]
+            if single[g]:
+                for i in range(n):
+                    J[i, j] = (f1[i] - f0[i]) / hs[j]
+            else:
+                for k in range(_stencil_rows(j, K, Kl, rows)):
+                    i = rows[k]
+                    J[i, j] = (f1[i] - f0[i]) / hs[j]
+            yp[j] = y[j]
     if moving and math.isfinite(Md0):
         # r: the rates per unit Ṁ_s (the remap of the law's sign) and 1 in the M_s row
         sgn = 1.0 if law == LAW_YIELD else -1.0
@@ -450,7 +533,7 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
             r[i] *= sgn
         r[2 * K] = 1.0
         us = max(abs(Ub), abs(y[K - 1]), 1e-3)
-        for c in range(9 if Kl > 0 else 7):
+        for c in range(7 + min(Kl, 3)):
             if c < 3:
                 j = K - 1 - c
                 h = 1e-4 * max(abs(y[j]), us)
@@ -466,7 +549,9 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
                 j = 2 * K
                 h = 1e-4 * y[j]
             else:
-                j = 2 * K + 1 + (c - 7)  # the two top locked cells (conducting interface)
+                # the three top locked cells (conducting interface): the speed depends on ln T
+                # of the two top ones and on their rates, which reach the third
+                j = 2 * K + 1 + (c - 7)
                 h = 1e-4
             yp[j] = y[j] + h
             _layer_rates(yp, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk,
@@ -480,6 +565,11 @@ def _layer_jacobian(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bn
             if math.isfinite(dM):
                 for i in range(n):
                     J[i, j] += r[i] * dM
+    # leave D (the warm starts of the next evaluations) at the base state, as block_jacobian
+    # does: left at the last perturbed state, the next Newton iterations of a redepositing
+    # layer started their wall solves elsewhere and failed 7x as often
+    _layer_rates(y, K, N, Ndot, Ub, Ubdot, P, MT, Mseed, law, ti, G0, Tin, bnu, bkind, dmb, lawp, Kl, Pl, lk, lnu, Dl,
+                 nan, f1, D, evs)
     # a state where the interface speed does not exist (NaN rates: the stepper rejects the
     # step) still needs a finite matrix for the Newton iteration that will shrink the step
     for i in range(n):
@@ -606,6 +696,9 @@ class LockedLayerPDE(ShearModel):
         self.law = LAW_RATE if self.yield_time > 0 else LAW_HELD
         self.constraint_time = constraint_time
         self.event_margin = event_margin
+        #: difference the Jacobian in coloured groups of columns (``_column_groups``); False:
+        #: column by column, as before (kept to compare the two)
+        self.coloured_jacobian = True
         #: (t, law) at every switch of the limit's set, for the records of the past
         self.law_journal: list[tuple[float, int, float]] = []
         #: G where the moving set in force was entered (Pa; see ``_limit_rate``)
@@ -734,7 +827,7 @@ class LockedLayerPDE(ShearModel):
             return out
 
         def jac(t, y):
-            return _layer_jacobian(np.ascontiguousarray(y), K, *self._args(t), D, uscale)
+            return _layer_jacobian(np.ascontiguousarray(y), K, *self._args(t), D, uscale, self.coloured_jacobian)
 
         return fun, jac
 

@@ -44,6 +44,7 @@ from scipy.integrate import BDF, Radau
 from scipy.optimize import brentq
 
 from . import stop
+from .banded import band_plan, banded_bdf, interleaving
 from .problem import Problem, UnsupportedPDE, generic_problem, model_problem
 
 __all__ = ["BDFSolver", "RadauSolver", "CVODESolver", "SolverFailure", "UnsupportedPDE"]
@@ -162,7 +163,8 @@ class _Integrator:
 class _ScipyIntegrator(_Integrator):
     """scipy's BDF/Radau, with the Newton counters above."""
 
-    def __init__(self, cls, fun, jac, t, y, t_bound, rtol, atol, max_step, first_step, info, method):
+    def __init__(self, cls, fun, jac, t, y, t_bound, rtol, atol, max_step, first_step, info, method,
+                 band=None):
         self.jac_times = []
         self.info = info
         self.method = method
@@ -175,6 +177,8 @@ class _ScipyIntegrator(_Integrator):
         kw = {"first_step": first_step} if first_step else {}
         self.ode = cls(fun, t, y, t_bound, rtol=rtol, atol=atol, jac=jac_counted, max_step=max_step,
                        vectorized=False, **kw)
+        if band is not None and method == "BDF":
+            banded_bdf(self.ode, band, jac_counted)
         self._nlu = 0
         self._dense = None
 
@@ -325,9 +329,7 @@ def _cvode_plan(problem: Problem):
     nf, nc = problem.nfields + problem.cell_blocks, problem.ncells
     ne = problem.n_extra - problem.cell_blocks * nc
     n = nf * nc + ne
-    perm = np.concatenate([np.arange(nf * nc).reshape(nf, nc).T.ravel(), nf * nc + np.arange(ne)]).astype(int)
-    inv = np.empty_like(perm)
-    inv[perm] = np.arange(n)
+    perm, inv = interleaving(nf, nc, ne)
     if problem.sparsity is None:
         return perm, inv, "dense", 0, "dense", None, None
     P = sp.csc_matrix(problem.sparsity)[perm][:, perm].tocoo()
@@ -358,7 +360,7 @@ class BDFSolver(SolverBase):
 
     def __init__(self, pde, *, rtol: float = 1e-6, atol_u: float = 1e-8, atol_lnT: float = 1e-6,
                  atol: float = 1e-8, max_step: float = math.inf, first_step: float | None = None,
-                 backend: str = "auto"):
+                 backend: str = "auto", banded: bool = True):
         """
         Args:
             pde: a model of this package, or any py-pde PDE (see class docstring)
@@ -370,6 +372,9 @@ class BDFSolver(SolverBase):
             first_step: first step, s (default: the stepper's own estimate)
             backend: py-pde backend compiling the rate of a PDE that is not a model
                 ("auto": numba where possible)
+            banded: factor BDF's Newton matrix with LAPACK's banded LU in the interleaved
+                order where the pattern allows (:mod:`transient.solve.banded`; the info key
+                ``linear_solver`` says which was used); False: SuperLU, as scipy does
         """
         super().__init__(pde, backend=backend)
         self.rtol = rtol
@@ -378,6 +383,7 @@ class BDFSolver(SolverBase):
         self.atol = atol
         self.max_step = max_step
         self.first_step = first_step
+        self.banded = bool(banded)
         self._ode = None
 
     # ------------------------------------------------------------------------------
@@ -391,8 +397,17 @@ class BDFSolver(SolverBase):
 
     def _integrator(self, problem, fun, jac, t, y, t_bound, first):
         cls = BDF if self.method == "BDF" else Radau
+        band = None
+        if self.method == "BDF" and self.banded:
+            cached = getattr(self, "_band", None)
+            if cached is None or cached[0] is not problem.sparsity or cached[1] != y.size:
+                self._band = (problem.sparsity, y.size, band_plan(problem.sparsity, problem.nfields + problem.cell_blocks,
+                                             problem.ncells,
+                                             problem.n_extra - problem.cell_blocks * problem.ncells))
+            band = self._band[2]
+        self.info["linear_solver"] = "band" if band is not None else "superlu"
         return _ScipyIntegrator(cls, fun, jac, t, y, t_bound, self.rtol, problem.atol, self.max_step, first,
-                                self.info, self.method)
+                                self.info, self.method, band)
 
     def make_stepper(self, state, dt=None):
         """Stepping function advancing ``state`` from t_start to t_end (s); see module docstring."""
