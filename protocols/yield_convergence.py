@@ -19,8 +19,8 @@ instead of 1e-6. Writes the relative error of each against the default limit, th
 order log10(e(10 t_i)/e(t_i)), the same against the limit at the margin 1e-8, accepted
 steps and wall time (the first run only warms up the compiled kernels and is not timed) to
 outputs/yield_convergence.csv, and the figure outputs/yield_convergence.png. Runs in about
-2 minutes on 2 cores (t_i = 1e-6 only for the start-ups: with 10 s ramps it takes more
-than 5 minutes per run).
+25 s on 2 cores (22 s measured; 2 minutes before the locked layer's Jacobian was coloured;
+t_i = 1e-6 only for the start-ups: with 10 s ramps it took more than 5 minutes per run).
 
 Run from the repository root: ``python3 protocols/yield_convergence.py``.
 """
