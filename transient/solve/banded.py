@@ -115,10 +115,9 @@ class _Jacobian:
 
 
 class _Identity:
-    __slots__ = ("plan",)
+    """I as scipy's BDF holds it: ``I − cJ`` hands the recorded c and J to ``lu``."""
 
-    def __init__(self, plan):
-        self.plan = plan
+    __slots__ = ()
 
     def __sub__(self, s: _Scaled):
         return s
@@ -150,6 +149,6 @@ def banded_bdf(ode, plan: BandPlan, jac) -> None:
 
     ode.J = _Jacobian(sp.csc_matrix(ode.J) if not sp.issparse(ode.J) else ode.J)
     ode.jac = lambda t, y: _Jacobian(jac(t, y))
-    ode.I = _Identity(plan)
+    ode.I = _Identity()
     ode.lu, ode.solve_lu = lu, solve_lu
     ode.LU = None
