@@ -89,9 +89,9 @@ def test_banded_start_up_takes_the_superlu_steps():
         assert a.value(t) == pytest.approx(b.value(t), rel=1e-10)
 
 
-def _sample_jacobians(eq_factory, run, n_max=60):
-    """Run ``run()`` and keep (law, y, args, K) at up to n_max Jacobian calls per law of the
-    locked-layer models it creates (via ``eq_factory``'s ode_functions)."""
+def _sample_jacobians(run, n_max=60):
+    """Run ``run()`` and keep (y, args, K, u scale) at up to n_max Jacobian calls per law of
+    the locked-layer models it creates."""
     samples = {}
     orig = L.LockedLayerPDE.ode_functions
 
@@ -171,7 +171,7 @@ def test_coloured_locked_jacobian_is_the_dense_one_through_a_staircase():
     Jacobians of the held, yielding and redepositing interface the coloured Jacobian equals
     the column-by-column one to 1e-5 of each column's scale (measured ≤ 3e-6)."""
     levels = [0.05, 0.5, 1.0, 0.25, 0.05]
-    samples = _sample_jacobians(None, lambda: run_staircase(GLASS, uL_levels=levels, N_levels=[160.0] * 5,
+    samples = _sample_jacobians(lambda: run_staircase(GLASS, uL_levels=levels, N_levels=[160.0] * 5,
                                                             points=12, ramp=2.0, t_level=6.0))
     worst, reach = _compare(samples, [L.LAW_HELD, L.LAW_YIELD, L.LAW_REDEPOSIT])
     assert max(worst.values()) < 1e-4, worst
@@ -184,7 +184,7 @@ def test_coloured_locked_jacobian_is_the_dense_one_at_a_conducting_interface():
     the two top locked cells to the layer, the others are coloured in three groups)."""
     physics = Physics(interface_energy="conducting", conduction_cells=8)
     levels = [0.25, 0.05]
-    samples = _sample_jacobians(None, lambda: run_staircase(GLASS, uL_levels=levels, N_levels=[1000.0] * 2,
+    samples = _sample_jacobians(lambda: run_staircase(GLASS, uL_levels=levels, N_levels=[1000.0] * 2,
                                                             physics=physics, points=12, ramp=0.5, t_level=4.0))
     worst, reach = _compare(samples, [L.LAW_HELD, L.LAW_YIELD])
     assert max(worst.values()) < 1e-4, worst

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["interleaving", "BandPlan", "band_plan", "banded_bdf", "MAX_BAND"]
+__all__ = ["interleaving", "half_bandwidths", "BandPlan", "band_plan", "banded_bdf", "MAX_BAND"]
 
 #: largest half-bandwidth (interleaved) for which the banded LU is used; wider patterns
 #: (a locked layer's extra unknowns couple to every cell) stay with SuperLU
@@ -84,15 +84,22 @@ def band_plan(sparsity, nfields: int, ncells: int, n_extra: int, max_band: int =
     if sparsity is None:
         return None
     perm, inv = interleaving(nfields, ncells, n_extra)
-    P = sp.coo_matrix(sparsity)
-    if P.shape != (perm.size, perm.size):
+    if sp.coo_matrix(sparsity).shape != (perm.size, perm.size):
         return None
-    i, j = inv[P.row], inv[P.col]
-    kl = int(max(np.max(i - j, initial=0), 0))
-    ku = int(max(np.max(j - i, initial=0), 0))
+    kl, ku = half_bandwidths(sparsity, inv)
     if kl > max_band or ku > max_band:
         return None
     return BandPlan(perm, inv, kl, ku)
+
+
+def half_bandwidths(sparsity, inv: np.ndarray) -> tuple[int, int]:
+    """(kl, ku): how far below and above the diagonal the structural pattern ``sparsity``
+    (field order) reaches once reordered by ``inv`` (entry (r, c) moves to (inv[r], inv[c]))."""
+    import scipy.sparse as sp
+
+    P = sp.coo_matrix(sparsity)
+    i, j = inv[P.row], inv[P.col]
+    return int(max(np.max(i - j, initial=0), 0)), int(max(np.max(j - i, initial=0), 0))
 
 
 class _Scaled:
@@ -147,7 +154,7 @@ def banded_bdf(ode, plan: BandPlan, jac) -> None:
         x, info = lapack.dgbtrs(LU[0], kl, ku, b[perm], LU[1])
         return x[inv]
 
-    ode.J = _Jacobian(sp.csc_matrix(ode.J) if not sp.issparse(ode.J) else ode.J)
+    ode.J = _Jacobian(ode.J)
     ode.jac = lambda t, y: _Jacobian(jac(t, y))
     ode.I = _Identity()
     ode.lu, ode.solve_lu = lu, solve_lu

@@ -44,7 +44,7 @@ from scipy.integrate import BDF, Radau
 from scipy.optimize import brentq
 
 from . import stop
-from .banded import band_plan, banded_bdf, interleaving
+from .banded import band_plan, banded_bdf, half_bandwidths, interleaving
 from .problem import Problem, UnsupportedPDE, generic_problem, model_problem
 
 __all__ = ["BDFSolver", "RadauSolver", "CVODESolver", "SolverFailure", "UnsupportedPDE"]
@@ -332,8 +332,7 @@ def _cvode_plan(problem: Problem):
     perm, inv = interleaving(nf, nc, ne)
     if problem.sparsity is None:
         return perm, inv, "dense", 0, "dense", None, None
-    P = sp.csc_matrix(problem.sparsity)[perm][:, perm].tocoo()
-    band = int(np.max(np.abs(P.row - P.col))) if P.nnz else 0
+    band = max(half_bandwidths(problem.sparsity, inv))
     if band <= 12 or n <= 200:
         return perm, inv, "band", band, "band", None, None
     # sparse: map the data of the field-ordered pattern onto the permuted pattern
