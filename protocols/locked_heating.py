@@ -31,9 +31,8 @@ S(t) and the heated strength of the start-ups) and
 outputs/locked_heating.csv (the table of masses), outputs/locked_heating_time.csv (the
 start-ups). A table on stdout.
 
-Run time: about 4 min (243 s whole process on a shared 2-core machine, 212 s before on a quiet
-one; of it 1 min of steady solves, the conducting start-up at 160 Pa 2–4 min; the first call
-compiles).
+Run time: about 3 min (178 s whole process on a shared 2-core machine; of it 1 min of steady
+solves, the conducting start-up at 160 Pa about 2 min; the first call compiles).
 
 Usage: ``python protocols/locked_heating.py [--out DIR] [--cells K]``
 """

@@ -14,7 +14,7 @@ steady state and reduced to its settled layer mass M_s:
 
 For each: the limit (``physics.yield_time`` = 0, the default), the finite-rate law at
 t_i = 1e-2 … 1e-6 s, the limit at τ_G (``LockedLayerPDE(constraint_time=...)``) = 1e-2,
-1e-4 (the default), 1e-6 s, and the limit with the event margin (``event_margin``) 1e-8
+1e-4, 1e-5 (the default), 1e-6 s, and the limit with the event margin (``event_margin``) 1e-8
 instead of 1e-6. Writes the relative error of each against the default limit, the observed
 order log10(e(10 t_i)/e(t_i)), the same against the limit at the margin 1e-8, accepted
 steps and wall time (the first run only warms up the compiled kernels and is not timed) to
@@ -35,10 +35,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from transient.experiments import yield_convergence as yc  # noqa: E402
+from transient.models.locked import TAU_G as DEFAULT_TAU_G  # noqa: E402
 
 # parameters ---------------------------------------------------------------------------
 T_I = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6]     # finite-rate interface times t_i (s)
-TAU_G = [1e-2, 1e-6]                     # constraint times of the limit besides the default 1e-4 s
+TAU_G = [1e-2, 1e-4, 1e-6]               # constraint times of the limit besides the default (1e-5 s)
 MARGIN = 1e-8                            # event margin of the limit besides the default 1e-6
 # case: (run, the t_i it is run at). The cases with 10 s ramps stop at t_i = 1e-5: at 1e-6
 # the finite-rate law takes more than 5 minutes per run (its steps grow like 1/t_i).
@@ -63,8 +64,8 @@ for name, (run, t_is) in CASES.items():
                     error=(c.M_s - lim.M_s) / lim.M_s, order=order, error_m=(c.M_s - fine.M_s) / fine.M_s,
                     order_m=order_m, steps=c.steps, wall_s=c.wall, settled=c.settled)
 
-    rows.append(row("limit", 0.0, 1e-4, 1e-6, lim))
-    rows.append(row("limit", 0.0, 1e-4, MARGIN, fine))
+    rows.append(row("limit", 0.0, DEFAULT_TAU_G, 1e-6, lim))
+    rows.append(row("limit", 0.0, DEFAULT_TAU_G, MARGIN, fine))
     for tg in TAU_G:
         rows.append(row("limit", 0.0, tg, 1e-6, run(options={"constraint_time": tg})))
     prev = None

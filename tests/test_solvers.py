@@ -199,3 +199,20 @@ def test_a_state_changed_by_the_post_step_hook_restarts_the_stepper(name, interv
         exact = np.exp(-t) * (2.0 if t >= t_jump else 1.0)
         np.testing.assert_allclose(f.data, exact, rtol=1e-5, err_msg=f"t = {t}")
     assert solver.info["hook_restarts"] == 1
+
+
+def test_a_failure_on_the_first_step_after_a_restart_is_named():
+    """scipy has no step size when the first step after a (re)start fails; the report then
+    raised a TypeError of its own instead of the failure (found on a locked layer under a
+    load jump N/10 at τ_G = 1e-6 s)."""
+    from types import SimpleNamespace
+
+    from transient.solve.steppers import BDFSolver, SolverFailure
+
+    ode = SimpleNamespace(y=np.ones(3), t=4.0, step_size=None)
+    problem = SimpleNamespace(describe=lambda t, y: "min T = 1e-08 m2/s2 in cell 0", name_of=lambda i: f"y[{i}]")
+    with pytest.raises(SolverFailure, match=r"at t = 4 s: too small; step size none .*min T = 1e-08"):
+        BDFSolver._diagnose(None, problem, ode, "too small")
+    ode.step_size = 2.5e-16
+    with pytest.raises(SolverFailure, match=r"step size 2.5e-16 s"):
+        BDFSolver._diagnose(None, problem, ode, "too small")

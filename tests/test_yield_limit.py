@@ -23,7 +23,7 @@ def rel(a, b):
 
 @pytest.fixture(scope="module")
 def ramp_1ms():
-    """partial_glass (160 Pa, 32 cells), u_L 0 -> 1 m/s in 1 ms: the limit at τ_G = 1e-4 s
+    """partial_glass (160 Pa, 32 cells), u_L 0 -> 1 m/s in 1 ms: the limit at τ_G = 1e-5 s
     (default) and 1e-6 s, the finite-rate law at t_i = 1e-4 and 1e-6 s."""
     return {"limit": yc.startup(0.001), "tau_G 1e-6": yc.startup(0.001, options={"constraint_time": 1e-6}),
             "t_i 1e-4": yc.startup(0.001, yield_time=1e-4), "t_i 1e-6": yc.startup(0.001, yield_time=1e-6)}
@@ -32,10 +32,10 @@ def ramp_1ms():
 @pytest.mark.slow
 def test_a_1_ms_ramp_settles_at_the_limit_without_more_steps(ramp_1ms):
     """The issue's requirement for ramps down to 1 ms: the default (the limit) within 0.5 % in
-    M_s of the finite-rate law at t_i = 1e-6 s (measured 5.54312 against 5.54046 kg/m²,
-    4.8e-4), the finite rate approaching it from below (t_i = 1e-4: 5.33495), and the
-    limit's step count at most 1.5 times the finite-rate law's at t_i = 1e-4 (measured 559
-    against 558)."""
+    M_s of the finite-rate law at t_i = 1e-6 s (measured 5.54314 against 5.54071 kg/m²,
+    4.4e-4), the finite rate approaching it from below (t_i = 1e-4: 5.33496), and the
+    limit's step count at most 1.5 times the finite-rate law's at t_i = 1e-4 (measured 549
+    against 556; protocols/yield_convergence.py runs the same start-ups)."""
     r = ramp_1ms
     assert all(c.settled for c in r.values())
     lim = r["limit"].M_s
@@ -47,8 +47,8 @@ def test_a_1_ms_ramp_settles_at_the_limit_without_more_steps(ramp_1ms):
 @pytest.mark.slow
 def test_the_settled_state_does_not_depend_on_the_constraint_time(ramp_1ms):
     """τ_G relaxes only what the discretisation leaves of the constraint: the settled M_s of
-    the 1 ms ramp at τ_G = 1e-4 and 1e-6 s agree within 1e-5 (measured 2.0e-6; at 1e-2 s,
-    ten times the ramp, the constraint's lag τ_G dG/dt shows: −4.8e-5)."""
+    the 1 ms ramp at τ_G = 1e-5 and 1e-6 s agree within 1e-5 (measured 1.1e-6; at 1e-2 s,
+    ten times the ramp, the constraint's lag τ_G dG/dt shows: +4.7e-6)."""
     assert rel(ramp_1ms["tau_G 1e-6"].M_s, ramp_1ms["limit"].M_s) < 1e-5
 
 
@@ -58,7 +58,7 @@ def test_the_numerical_constants_of_the_limit_are_validated():
     kw = dict(u_L=History.from_table(0.0, "u_L", "m/s"), N=History.from_table(160.0, "N", "Pa"),
               locked=LockedLayer.preparation(mat, "overconsolidated"))
     eq = LockedLayerPDE(mat, Physics(), **kw)
-    assert eq.constraint_time == 1e-4 and eq.event_margin == 1e-6
+    assert eq.constraint_time == 1e-5 and eq.event_margin == 1e-6
     for name, bads in (("constraint_time", (0.0, -1e-4, math.nan, math.inf, "1e-4", True)),
                        ("event_margin", (0.0, -1e-6, 0.1, math.nan, "1e-6"))):
         for bad in bads:

@@ -43,7 +43,7 @@ SQ3PI = math.sqrt(3.0) * math.pi
 
 
 @jit
-def _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out, lin):
+def wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, out, lin):
     """Residuals of the two wall conditions and the wall quantities; see module docstring.
 
     lin: use the first-order two-point wall gradient instead of the quadratic one (the
@@ -146,7 +146,7 @@ def _illinois(a, fa, b, fb, c, fc, side, root_above_c):
 @jit
 def _r1_at(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin):
     # oriented so that it decreases with u_w at either wall
-    _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin)
+    wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, lin)
     return -r[W_R_SHEAR] if top else r[W_R_SHEAR]
 
 
@@ -231,7 +231,7 @@ def _wall_bracketed(top, U, sig, f1v, f2v, y1, y2, P, res, uscale, lin):
         a, fa, b, fb, side = _illinois(a, fa, b, fb, c, fc, side, fc < 0.0)
         if abs(fc) <= 1e-12 * r[W_SCALE_ENERGY]:
             break
-    _wall_residual(uc, c, top, U, sig, f1v, f2v, y1, y2, P, res, lin)
+    wall_residual(uc, c, top, U, sig, f1v, f2v, y1, y2, P, res, lin)
     ok = abs(res[W_R_SHEAR]) <= 1e-9 * res[W_SCALE_SHEAR] and abs(res[W_R_ENERGY]) <= 1e-9 * res[W_SCALE_ENERGY]
     return uc, math.exp(c), ok
 
@@ -247,17 +247,17 @@ def _wall_newton(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, uscale, nuw):
     its = 0
     for it in range(30):
         its = it + 1
-        _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, False)
+        wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, r, False)
         # Jacobian by differences: the residuals are smooth in (u_w, ln T_w)
         hl = 1e-7
         rp[W_NU] = r[W_NU]
-        _wall_residual(uw, lw + hl, top, U, sig, f1v, f2v, y1, y2, P, rp, False)
+        wall_residual(uw, lw + hl, top, U, sig, f1v, f2v, y1, y2, P, rp, False)
         j12 = (rp[W_R_SHEAR] - r[W_R_SHEAR]) / hl
         j22 = (rp[W_R_ENERGY] - r[W_R_ENERGY]) / hl
         if P[SW_SLIP] > 0.5:
             hu = 1e-7 * uscale
             rp[W_NU] = r[W_NU]
-            _wall_residual(uw + hu, lw, top, U, sig, f1v, f2v, y1, y2, P, rp, False)
+            wall_residual(uw + hu, lw, top, U, sig, f1v, f2v, y1, y2, P, rp, False)
             j11 = (rp[W_R_SHEAR] - r[W_R_SHEAR]) / hu
             j21 = (rp[W_R_ENERGY] - r[W_R_ENERGY]) / hu
             det = j11 * j22 - j12 * j21
@@ -282,7 +282,7 @@ def _wall_newton(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, uscale, nuw):
             ok = True
             break
     res[W_NU] = r[W_NU]
-    _wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, False)
+    wall_residual(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, False)
     if not ok:
         # converged to round-off even if the step test could not resolve it
         ok = abs(res[W_R_SHEAR]) <= 1e-10 * res[W_SCALE_SHEAR] and abs(res[W_R_ENERGY]) <= 1e-10 * res[W_SCALE_ENERGY]
@@ -292,7 +292,7 @@ def _wall_newton(uw, lw, top, U, sig, f1v, f2v, y1, y2, P, res, uscale, nuw):
 
 @jit
 def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res, guess):
-    """Solve the wall conditions for (u_w, ln T_w); fills ``res`` (see _wall_residual) and
+    """Solve the wall conditions for (u_w, ln T_w); fills ``res`` (see wall_residual) and
     returns (u_w, T_w, ok). A 2×2 Newton iteration first; where it fails (a nearly
     discontinuous smoothed Coulomb law, a sudden jump of the wall speed) nested bracketed
     one-dimensional solves, which always converge because both residuals are monotone.

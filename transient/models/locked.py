@@ -31,7 +31,7 @@ converges to the limit at first order in t_i (docs/numerics.md §11.2):
   gets the critical-state yield friction sin φ. At a curve's end the slip over the interface
   vanishes with ∂u/∂y, so the interface friction is mobilised only as far as the wall
   smoothing ``eps_slip`` allows: the settled M_s converges as it shrinks (1000 Pa, 0.05 m/s:
-  −2.6 % at 5e-5 m/s, −0.57 % at the default 5e-6, −0.13 % at 5e-7).
+  −2.6 % at 5e-5 m/s, −0.60 % at the default 5e-6, −0.16 % at 5e-7).
 * loose material (on the loose branch of the yield law) that carries more than its
   strength compacts in place to the density whose strength equals the stress (after each
   accepted step); it joins the shear layer only once at the critical state.
@@ -64,7 +64,7 @@ import numpy as np
 from pde import CartesianGrid
 
 from ..discrete import operator as op
-from ..discrete.interface import bottom_wall, bottom_wall_T
+from ..discrete.interface import bottom_wall_residual, bottom_wall_solve
 from ..discrete.jacobian import du_step
 from ..discrete.layout import (R_SCAL, R_WALL_BOTTOM, S_TWB, WK_STATE, Diagnostics, cell_nu, nu_at_bottom_wall,
                               set_mass_rate, stress_at_bottom)
@@ -72,7 +72,7 @@ from ..discrete.locked_conduction import (L_E, L_Q, L_T, add_locked_remap, locke
                                           new_locked_diag, set_interface_face)
 from ..discrete.normal_stress import frictional_stress
 from ..discrete.parameters import param_vector
-from ..discrete.walls import NWALL
+from ..discrete.walls import NWALL, W_NU, W_R_ENERGY, W_R_SHEAR, W_SCALE_ENERGY, W_SCALE_SHEAR, W_TAU
 from ..physics.closures import f1_s, f2
 from ..physics.compiled import jit
 from ..physics.history import History
@@ -91,14 +91,24 @@ LAW_NAMES = {LAW_RATE: "rate", LAW_HELD: "held", LAW_YIELD: "yield", LAW_REDEPOS
 LAW_SIGN = {LAW_RATE: 0.0, LAW_HELD: 0.0, LAW_YIELD: 1.0, LAW_REDEPOSIT: -1.0, LAW_HELD_OVER: 0.0}
 # relative perturbation of the directional differences of the interface condition
 _FD_REL = 1e-5
+# the most chord iterations of the lower wall's conditions at a perturbed state
+# (``_gap_slope``; 5-7 where the slip is within the wall's Coulomb smoothing)
+CHORD = 20
 #: relaxation time (s) of the residual of the limit's constraint (``_limit_rate``; the
-#: argument ``constraint_time`` of LockedLayerPDE). Converged, not tuned: settled states at
-#: τ_G = 1e-6 s agree with it to 2e-6 relative (0.02 s and 1 ms start-ups of partial_glass,
-#: the 1000 Pa staircase 2 → 0.25 → 0.1 m/s through redeposition, a load drop 1000 → 500 Pa;
+#: argument ``constraint_time`` of LockedLayerPDE). Converged, not tuned: the settled states
+#: do not depend on it (1e-6 … 1e-4 s; 0.02 s and 1 ms start-ups of partial_glass, the 1000 Pa
+#: staircase 2 → 0.25 → 0.1 m/s through redeposition, a load drop 1000 → 500 Pa;
 #: protocols/yield_convergence.py, docs/numerics.md §11.2); at 1e-2 s, longer than a fast
-#: ramp, the transient lag of the constraint, τ_G dG/dt, shows (1 ms ramp: −4.8e-5), and
-#: steps grow with τ_G.
-TAU_G = 1e-4
+#: ramp, the transient lag of the constraint, τ_G dG/dt, shows, and steps grow with τ_G.
+#: After a sudden jump of N or u_L that violates the constraint the yielded mass does depend
+#: on it, at first order (−8.1e-4 at 1e-5 s on a load drop ÷10 at once; protocols/
+#: constraint_time.py, docs/numerics.md §11.1): give such a jump a ramp, or set it smaller.
+#: 1e-5 s rather than the earlier 1e-4 s for the cost: at 1e-4 s the 160 Pa staircase's
+#: slow redeposition (protocols/uL_hysteresis.py, last level) took 213–228 or 2,749 steps
+#: depending only on the last bits of the arithmetic (the constraint's relaxation, rate
+#: 1/τ_G, then sat where the steps are a few τ_G, and BDF kept failing Newton and rejecting
+#: steps); at 1e-5 and 3e-5 s 123 and 72 steps in every variant measured (docs/numerics.md §11.1).
+TAU_G = 1e-5
 #: a held interface yields (or redeposits) again only once the stress has moved beyond where
 #: it stopped by this fraction of the strength (of the sliding friction): on a settled layer
 #: the integrator's noise would otherwise switch it on and off at every step with nothing
@@ -173,22 +183,134 @@ def _strength_scale(Sy, sig, Kl, lawp):
 
 
 @jit
-def _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1):
+def _gap_solve(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1, s):
     """The active interface condition, zero on it (Pa): S_b − S_y on the yield line,
-    S_b − S_c at a redeposition point; from the two cells next to the interface. A conducting
-    interface (lk = [K_l, M_T, ν_0, ν_1] of the locked grid, K_l > 0; wl0, wl1 = ln T of its
-    two top cells): the lower wall solve draws the locked grid's flux, and S_y is the heated
-    strength at the interface temperature T_w."""
+    S_b − S_c at a redeposition point; from the two cells next to the interface, with the
+    lower wall solved cold (``bottom_wall_solve``). A conducting interface (lk = [K_l, M_T,
+    ν_0, ν_1] of the locked grid, K_l > 0; wl0, wl1 = ln T of its two top cells): the lower
+    wall solve draws the locked grid's flux, and S_y is the heated strength at the interface
+    temperature T_w. s (3) receives the wall's (u_w, ln T_w, ν_w) and ``ok`` of its solve in
+    s[3] (1 or 0)."""
     if lk[0] > 0.5:
         set_interface_face(P, (lk[1] - Ms) / lk[0], lk[2], lk[3], math.exp(wl0), math.exp(wl1))
-        Sb, nuw, Tw, ok = bottom_wall_T(u1, u2, w1, w2, Ms / K, K, N, Ub, P, res)
-        if law == LAW_YIELD:
-            return Sb - _strength_heated(Ms, N + P[op.GRAV] * Ms, Tw, bnu, bkind, dmb, lawp, P)
-        return Sb - frictional_stress(nuw, P) * P[op.SINPHI]
-    Sb, nuw, ok = bottom_wall(u1, u2, w1, w2, Ms / K, K, N, Ub, P, res)
+    uw, Tw, ok = bottom_wall_solve(u1, u2, w1, w2, Ms / K, K, N, Ub, P, res)
+    s[0], s[1], s[2], s[3] = uw, math.log(max(Tw, 1e-300)), res[W_NU], 1.0 if ok else 0.0
+    Sb = -res[W_TAU]
     if law == LAW_YIELD:
+        if lk[0] > 0.5:
+            return Sb - _strength_heated(Ms, N + P[op.GRAV] * Ms, Tw, bnu, bkind, dmb, lawp, P)
         return Sb - _strength(Ms, N + P[op.GRAV] * Ms, bnu, bkind, dmb, lawp)
-    return Sb - frictional_stress(nuw, P) * P[op.SINPHI]
+    return Sb - frictional_stress(res[W_NU], P) * P[op.SINPHI]
+
+
+@jit
+def _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1):
+    """The active interface condition G (Pa), see :func:`_gap_solve`."""
+    s = np.empty(4)
+    return _gap_solve(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1, s)
+
+
+@jit
+def _gap_at(law, uw, lw, x, K, P, bnu, bkind, dmb, lawp, res, lk):
+    """G (Pa) as :func:`_gap_solve` has it, but at given lower-wall values (u_w in m/s,
+    lw = ln T_w) instead of the solved ones; x = [u_1, u_2, ln T_1, ln T_2, M_s, N, U_b,
+    ln T_l0, ln T_l1] (SI). ``res`` receives the wall residuals there (res[W_NU] on entry
+    starts the ν_w solve)."""
+    Ms = x[4]
+    N = x[5]
+    if lk[0] > 0.5:
+        set_interface_face(P, (lk[1] - Ms) / lk[0], lk[2], lk[3], math.exp(x[7]), math.exp(x[8]))
+    bottom_wall_residual(uw, lw, x[0], x[1], x[2], x[3], Ms / K, K, N, x[6], P, res)
+    Sb = -res[W_TAU]
+    if law == LAW_YIELD:
+        if lk[0] > 0.5:
+            return Sb - _strength_heated(Ms, N + P[op.GRAV] * Ms, math.exp(lw), bnu, bkind, dmb, lawp, P)
+        return Sb - _strength(Ms, N + P[op.GRAV] * Ms, bnu, bkind, dmb, lawp)
+    return Sb - frictional_stress(res[W_NU], P) * P[op.SINPHI]
+
+
+@jit
+def _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk):
+    """dG/dε (Pa per unit ε) along x + ε v, the lower wall's values following the state: the
+    central difference of G at x ± h v, the wall there solved by chord iterations from its
+    solution at x, s = (u_w, ln T_w, ν_w), with the inverse of the wall conditions' Jacobian
+    there (ds[2:6], row-major, ``_wall_partials``), to the round-off test of the wall's own
+    Newton iteration (steps below 1e-13). A cold solve at each perturbed state (the former
+    method: five per interface speed) costs ~3x as much where Newton converges and far more
+    where it falls back to the bracketed solves (a layer redepositing at a curve's end,
+    whose slip is within the wall's Coulomb smoothing). Returns NaN where the iterations do
+    not converge in ``CHORD`` steps (the caller then solves cold). (At fixed wall values the
+    difference would need a 1000x smaller step: moving the lowest cell alone swings the wall
+    gradient through the smoothed Coulomb law, and at that step the round-off set the
+    Newton floor of a redepositing layer.)"""
+    G = np.empty(2)
+    uscale = max(abs(x[6]), abs(x[0]), abs(x[1]), 1e-9)
+    for k in range(2):
+        xp = x + (h if k == 0 else -h) * v
+        uw = s[0]
+        lw = s[1]
+        done = False
+        for it in range(CHORD):
+            res[W_NU] = s[2]
+            _gap_at(law, uw, lw, xp, K, P, bnu, bkind, dmb, lawp, res, lk)
+            r1 = res[W_R_SHEAR]
+            r2 = res[W_R_ENERGY]
+            du = ds[2] * r1 + ds[3] * r2
+            dl = ds[4] * r1 + ds[5] * r2
+            uw -= du
+            lw -= dl
+            if done:
+                break
+            # converged: one more iteration, since a chord's error after a step is a fixed
+            # fraction of the step (not its square, as after a Newton step)
+            done = abs(dl) < 1e-13 and abs(du) < 1e-13 * uscale
+        if not done:
+            return math.nan
+        res[W_NU] = s[2]
+        G[k] = _gap_at(law, uw, lw, xp, K, P, bnu, bkind, dmb, lawp, res, lk)
+    return (G[0] - G[1]) / (2.0 * h)
+
+
+@jit
+def _wall_partials(law, x, s, K, P, bnu, bkind, dmb, lawp, res, lk, ds):
+    """The inverse Jacobian of the lower wall's conditions in (u_w, ln T_w) at the solved
+    values s (see :func:`_gap_slope`) into ds[2:6] (row-major), by forward differences with
+    the steps of the wall's own Newton iteration (1e-7 of the speed scale, 1e-7 in ln T_w).
+    Returns False where the chord iterations cannot start from it: the solve had failed, or
+    answered with the first-order wall gradient (its residual here is then not zero), or J
+    is singular; the caller then solves the wall at every perturbed state."""
+    if s[3] < 0.5:
+        return False
+    res[W_NU] = s[2]
+    _gap_at(law, s[0], s[1], x, K, P, bnu, bkind, dmb, lawp, res, lk)
+    r1 = res[W_R_SHEAR]
+    r2 = res[W_R_ENERGY]
+    if not (abs(r1) <= 1e-9 * res[W_SCALE_SHEAR] and abs(r2) <= 1e-9 * res[W_SCALE_ENERGY]):
+        return False
+    hl = 1e-7
+    res[W_NU] = s[2]
+    _gap_at(law, s[0], s[1] + hl, x, K, P, bnu, bkind, dmb, lawp, res, lk)
+    j12 = (res[W_R_SHEAR] - r1) / hl
+    j22 = (res[W_R_ENERGY] - r2) / hl
+    if P[op.SW_SLIP] > 0.5:
+        hu = 1e-7 * max(abs(x[6]), abs(x[0]), abs(x[1]), 1e-9)
+        res[W_NU] = s[2]
+        _gap_at(law, s[0] + hu, s[1], x, K, P, bnu, bkind, dmb, lawp, res, lk)
+        j11 = (res[W_R_SHEAR] - r1) / hu
+        j21 = (res[W_R_ENERGY] - r2) / hu
+        det = j11 * j22 - j12 * j21
+        if det == 0.0 or not math.isfinite(det):
+            return False
+        ds[2], ds[3], ds[4], ds[5] = j22 / det, -j12 / det, -j21 / det, j11 / det
+    else:
+        # u_w is the wall's speed: only ln T_w follows the energy condition
+        if j22 == 0.0 or not math.isfinite(j22):
+            return False
+        ds[2], ds[3], ds[4], ds[5] = 0.0, 0.0, 0.0, 1.0 / j22
+    for q in range(2, 6):
+        if not math.isfinite(ds[q]):
+            return False
+    return True
 
 
 @jit
@@ -209,10 +331,12 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     stop and restart every few hundred µs (docs/numerics.md §11) (``tau_G``, s; docs/numerics.md §11: the
     settled state does not depend on it). G depends on the state only through the two
     lowest cells, so a and b are central differences of G along (f, 1) and (R, 1), each
-    perturbation a relative 1e-5 of the scale of the quantity it moves. Returns
-    (Ṁ_s, −a/b): the second is the speed that keeps G where it is, free of the G/τ_G
-    correction (whose 1/τ_G amplifies any error of the state: the events use it). Both are
-    NaN if b ≥ 0: moving the interface would then raise the excess it should remove.
+    perturbation a relative 1e-5 of the scale of the quantity it moves, the lower wall at
+    the perturbed states from chord iterations started at its solution here
+    (``_gap_slope``; where they are not usable, solved cold at each). Returns (Ṁ_s, −a/b, G − G0, b): the second is the speed that keeps G
+    where it is, free of the G/τ_G correction (whose 1/τ_G amplifies any error of the state:
+    the events use it). Both are NaN if b ≥ 0: moving the interface would then raise the
+    excess it should remove.
 
     A conducting interface (lk[0] = K_l > 0, ``_gap``): G depends also on ln T of the locked
     grid's two top cells (``wl``, rates ``dwl``), which the directions of a and b move too
@@ -220,6 +344,8 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     K = u.size
     dm = Ms / K
     res = np.empty(NWALL)
+    sw_ = np.empty(4)
+    ds = np.empty(6)
     u1, u2, w1, w2 = u[K - 1], u[K - 2], w[K - 1], w[K - 2]
     cond = lk[0] > 0.5
     wl0 = wl[0] if cond else 0.0
@@ -230,7 +356,11 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     sw = _FD_REL
     sN = _FD_REL * N
     sM = _FD_REL * Ms
-    G = _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1) - G0
+    G = _gap_solve(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1, sw_) - G0
+    x = np.empty(9)
+    x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8] = u1, u2, w1, w2, Ms, N, Ub, wl0, wl1
+    implicit = _wall_partials(law, x, sw_, K, P, bnu, bkind, dmb, lawp, res, lk, ds)
+    v = np.empty(9)
     # a: along the frozen-interface evolution
     r = max(abs(du[K - 1]) / su, abs(du[K - 2]) / su, abs(dw[K - 1]) / sw, abs(dw[K - 2]) / sw,
             abs(Ndot) / sN, abs(Ubdot) / su)
@@ -239,11 +369,9 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     a = 0.0
     if r > 0.0:
         h = 1.0 / r
-        gp = _gap(law, u1 + h * du[K - 1], u2 + h * du[K - 2], w1 + h * dw[K - 1], w2 + h * dw[K - 2], Ms, K,
-                  N + h * Ndot, Ub + h * Ubdot, P, bnu, bkind, dmb, lawp, res, lk, wl0 + h * dl0, wl1 + h * dl1)
-        gm = _gap(law, u1 - h * du[K - 1], u2 - h * du[K - 2], w1 - h * dw[K - 1], w2 - h * dw[K - 2], Ms, K,
-                  N - h * Ndot, Ub - h * Ubdot, P, bnu, bkind, dmb, lawp, res, lk, wl0 - h * dl0, wl1 - h * dl1)
-        a = (gp - gm) / (2.0 * h)
+        v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8] = (du[K - 1], du[K - 2], dw[K - 1], dw[K - 2], 0.0,
+                                                                Ndot, Ubdot, dl0, dl1)
+        a = _slope(law, x, v, h, implicit, sw_, ds, K, P, bnu, bkind, dmb, lawp, res, lk)
     # b: along the interface motion (the remap of the law's sign, per unit Ṁ_s)
     T = np.exp(w)
     Ru = np.zeros(K)
@@ -260,14 +388,31 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
         rl0, rl1 = Rl[0], Rl[1]
         r = max(r, abs(rl0) / sw, abs(rl1) / sw)
     h = 1.0 / r
-    gp = _gap(law, u1 + h * Ru[K - 1], u2 + h * Ru[K - 2], w1 + h * Rw[K - 1], w2 + h * Rw[K - 2], Ms + h * sgn,
-              K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0 + h * rl0, wl1 + h * rl1)
-    gm = _gap(law, u1 - h * Ru[K - 1], u2 - h * Ru[K - 2], w1 - h * Rw[K - 1], w2 - h * Rw[K - 2], Ms - h * sgn,
-              K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0 - h * rl0, wl1 - h * rl1)
-    b = sgn * (gp - gm) / (2.0 * h)  # ∂G/∂Ṁ_s per unit (signed) Ṁ_s
+    v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8] = (Ru[K - 1], Ru[K - 2], Rw[K - 1], Rw[K - 2], sgn, 0.0,
+                                                            0.0, rl0, rl1)
+    b = sgn * _slope(law, x, v, h, implicit, sw_, ds, K, P, bnu, bkind, dmb, lawp, res, lk)
+    if cond:
+        # leave the interface face of the state itself (the operator's cached wall solve
+        # belongs to it)
+        set_interface_face(P, (lk[1] - Ms) / lk[0], lk[2], lk[3], math.exp(wl0), math.exp(wl1))
     if not b < 0.0:
         return math.nan, math.nan, G, b
     return -(a + G / tau_G) / b, -a / b, G, b
+
+
+@jit
+def _slope(law, x, v, h, implicit, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk):
+    """dG/dε along x + ε v (Pa per unit ε): :func:`_gap_slope` where the wall partials are
+    usable, else central differences of the cold-solved G at x ± h v."""
+    if implicit:
+        g = _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk)
+        if math.isfinite(g):
+            return g
+    xp = x + h * v
+    gp = _gap(law, xp[0], xp[1], xp[2], xp[3], xp[4], K, xp[5], xp[6], P, bnu, bkind, dmb, lawp, res, lk, xp[7], xp[8])
+    xp = x - h * v
+    gm = _gap(law, xp[0], xp[1], xp[2], xp[3], xp[4], K, xp[5], xp[6], P, bnu, bkind, dmb, lawp, res, lk, xp[7], xp[8])
+    return (gp - gm) / (2.0 * h)
 
 
 @jit
@@ -658,11 +803,13 @@ class LockedLayerPDE(ShearModel):
                 interface; a conducting one brings in the locked top cell's T)
             T_locked0: initial granular temperature of the locked layer (m²/s², > 0; default
                 T_in), with ``physics.interface_energy = "conducting"``
-            constraint_time: τ_G (s, > 0; default ``TAU_G`` = 1e-4 s), the relaxation time of
+            constraint_time: τ_G (s, > 0; default ``TAU_G`` = 1e-5 s), the relaxation time of
                 what the discretisation leaves of the rate-independent limit's constraint
-                (``_limit_rate``); unused by the finite-rate law. Exposed to show the
-                settled state does not depend on it (protocols/yield_convergence.py,
-                docs/numerics.md §11.2), not as a physical parameter.
+                (``_limit_rate``); unused by the finite-rate law. Exposed to show that a
+                settled state after ramps does not depend on it (protocols/
+                yield_convergence.py, docs/numerics.md §11.2) and that one after a sudden
+                jump converges at first order in it (protocols/constraint_time.py), not as
+                a physical parameter.
             event_margin: (0, 1e-2], default ``EVENT_MARGIN`` = 1e-6: how far, as a fraction
                 of the bound, the stress on a held interface must move beyond where it
                 stopped before the interface yields or redeposits again (numerical, exposed

@@ -574,7 +574,9 @@ class BDFSolver(SolverBase):
         if bad.size:
             raise SolverFailure(f"non-finite {problem.name_of(int(bad[0]))} at t = {t:.6g} s")
         detail = problem.describe(t, y)
-        raise SolverFailure(f"time integration failed at t = {t:.6g} s: {msg}; step size {ode.step_size:.3g} s"
+        # scipy has no step size when the first step after a (re)start fails
+        h = "none (the first step after a restart)" if ode.step_size is None else f"{ode.step_size:.3g} s"
+        raise SolverFailure(f"time integration failed at t = {t:.6g} s: {msg}; step size {h}"
                             + (", " + detail if detail else ""))
 
 
