@@ -24,6 +24,7 @@ import xarray as xr
 from transient.experiments.staircase import run_staircase
 from transient.io.figures import PALETTE, figure, legend_outside
 from transient.io.netcdf import write_cf
+from transient.models.locked import TAU_G
 from transient.physics.params import material
 from transient.solve import partial
 
@@ -37,14 +38,16 @@ RAMP = 10.0                                               # s per level change (
 PAPER = {160.0: {"M_s_max": 0.23, "Delta_max": 2.3}, 1000.0: {"M_s_max": 0.40, "Delta_max": 3.0}}
 
 
-def run_load(mat, N, up, down, out_dir: Path):
+def run_load(mat, N, up, down, out_dir: Path, constraint_time=None):
     levels = up + down
     t0 = time.perf_counter()
+    options = None if constraint_time is None else {"constraint_time": constraint_time}
     res = run_staircase(mat, uL_levels=levels, N_levels=[N] * len(levels), points=POINTS, ramp=RAMP,
-                        branches=["up"] * len(up) + ["down"] * len(down),
+                        branches=["up"] * len(up) + ["down"] * len(down), model_options=options,
                         progress=lambda l: print(f"  N = {N:g} Pa  {l.branch:4s} u_L = {l.u_L:5.2f} m/s  "
                                                  f"M_s/M_T = {l.M_s / mat.M_T:.4f}  S/N = {l.S / l.N:.4f}  "
-                                                 f"settled = {l.settled}", flush=True))
+                                                 f"settled = {l.settled}  steps = {l.steps}  ({l.wall:.2f} s)",
+                                                 flush=True))
     wall = time.perf_counter() - t0
     qs = partial.history(mat, N, up, down, points=POINTS)
     lv = res.levels
@@ -55,6 +58,7 @@ def run_load(mat, N, up, down, out_dir: Path):
             "Delta": ("level", [l.Delta for l in lv], {"units": "m", "long_name": "settled shear-layer thickness"}),
             "H": ("level", [l.H for l in lv], {"units": "m", "long_name": "settled sample height"}),
             "settled": ("level", [int(l.settled) for l in lv], {"units": "1", "long_name": "1 if the steady criterion was met"}),
+            "steps": ("level", [l.steps for l in lv], {"units": "1", "long_name": "accepted time steps of the level"}),
             "M_s_qs": ("level", [r["M_s"] for r in qs], {"units": "kg m-2", "long_name": "quasi-static M_s (steady solver)"}),
             "S_qs": ("level", [r["S"] for r in qs], {"units": "Pa", "long_name": "quasi-static S (steady solver)"}),
             "Delta_qs": ("level", [r["Delta"] for r in qs], {"units": "m", "long_name": "quasi-static shear-layer thickness"}),
@@ -67,7 +71,8 @@ def run_load(mat, N, up, down, out_dir: Path):
         },
         coords={"u_L": ("level", levels, {"units": "m s-1", "long_name": "lower-plate speed of the level"}),
                 "branch": ("level", ["up"] * len(up) + ["down"] * len(down), {"long_name": "up or down"})},
-        attrs={"N": N, "material": "glass", "points": POINTS, "ramp_s": RAMP, "wall_time_s": wall},
+        attrs={"N": N, "material": "glass", "points": POINTS, "ramp_s": RAMP, "wall_time_s": wall,
+               "constraint_time_s": TAU_G if constraint_time is None else constraint_time},
     )
     path = out_dir / f"uL_hysteresis_N{N:g}.nc"
     write_cf(ds, path, title="transient: u_L staircase of a locked glass layer")
@@ -113,13 +118,17 @@ def main():
     p.add_argument("--quick", action="store_true", help="4 levels each way")
     p.add_argument("--loads", type=float, nargs="+", default=LOADS, help="loads N in Pa")
     p.add_argument("--out", default="outputs", help="output directory")
+    p.add_argument("--constraint-time", type=float, default=None,
+                   help="the limit's constraint time tau_G in s (default: the model's, 1e-5; numerics §11.1)")
     a = p.parse_args()
+    if a.constraint_time is not None and not (0.0 < a.constraint_time < float("inf")):
+        p.error(f"--constraint-time = {a.constraint_time!r} s is outside the allowed range > 0 (finite)")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     mat = material("glass")
     up, down = (QUICK_UP, QUICK_DOWN) if a.quick else (UP, DOWN)
     for N in a.loads:
-        run_load(mat, N, up, down, out)
+        run_load(mat, N, up, down, out, a.constraint_time)
 
 
 if __name__ == "__main__":

@@ -126,20 +126,26 @@ def test_c_bad_map_axes_name_the_parameter():
 
 
 @pytest.mark.slow
-def test_a_start_up_that_shears_the_whole_sample_settles():
+@pytest.mark.parametrize("tau_G, bound", [(None, 12000), (1e-4, 2000)])
+def test_a_start_up_that_shears_the_whole_sample_settles(tau_G, bound):
     """160 Pa, u_L 0 → 2 m/s in 10 ms: the yield front reaches the lower plate during the ramp
     (the held set at M_s = M_T has no yield event, which once made the interface switch every
     4e-10 s without end). Measured: held at M_T from 9.05 ms, the bottom redeposits from
-    0.338 s as the stress relaxes, and the run settles at M_s = 0.9423 M_T, S = 94.08 Pa, in
-    537 steps (4100 before the interface Jacobian's velocity steps were capped at ε_slip/5;
-    the bound below catches that)."""
+    0.338 s as the stress relaxes, and the run settles at M_s = 0.9423 M_T, S = 94.08 Pa.
+    Steps: 7,957 at the default constraint time τ_G = 1e-5 s (the cost of the stiffer
+    constraint in this fast start-up, docs/numerics.md §11.1), 537 at τ_G = 1e-4 s, where
+    the bound also catches the interface Jacobian's velocity steps uncapped (4100 before they
+    were capped at ε_slip/5)."""
     import json
 
-    from transient.experiments.run import run_scene
+    from transient.experiments.run import setup
     from transient.experiments.startup import startup_scene
 
-    res = run_scene(startup_scene(packing="overconsolidated", N=160.0, u_L=2.0, ramp=0.01, points=24), None,
-                    progress=False, figure=False)
+    run = setup(startup_scene(packing="overconsolidated", N=160.0, u_L=2.0, ramp=0.01, points=24), None,
+                progress=False, figure=False)
+    if tau_G is not None:
+        run.eq.constraint_time = tau_G
+    res = run.run()
     assert res.status == "steady"
     ds = res.dataset
     M_T = startup_scene(points=24).material.M_T
@@ -148,4 +154,5 @@ def test_a_start_up_that_shears_the_whole_sample_settles():
     held_full = [e for e in events if e[1] == "interface held" and abs(e[2] / M_T - 1) < 1e-8]
     assert len(held_full) == 1 and held_full[0][0] < 0.0101  # once, during the ramp
     assert 0.9 < float(ds.M_s[-1]) / M_T < 1.0  # then the bottom redeposits as the stress relaxes
-    assert res.summary["steps"] < 2000  # 537; 4100 with the uncapped Jacobian steps
+    assert abs(float(ds.M_s[-1]) / M_T - 0.942297) < 1e-5  # the same redeposition point either way
+    assert res.summary["steps"] < bound

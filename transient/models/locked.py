@@ -107,7 +107,9 @@ CHORD = 20
 #: slow redeposition (protocols/uL_hysteresis.py, last level) took 213–228 or 2,749 steps
 #: depending only on the last bits of the arithmetic (the constraint's relaxation, rate
 #: 1/τ_G, then sat where the steps are a few τ_G, and BDF kept failing Newton and rejecting
-#: steps); at 1e-5 and 3e-5 s 123 and 72 steps in every variant measured (docs/numerics.md §11.1).
+#: steps); at 1e-5 and 3e-5 s 123 and 72 steps in every variant measured. A trade, not free:
+#: fast start-ups that shear through the sample and redeposit take more steps at 1e-5 s
+#: (537 → 7,957 for 160 Pa, 2 m/s in 10 ms; docs/numerics.md §11.1).
 TAU_G = 1e-5
 #: a held interface yields (or redeposits) again only once the stress has moved beyond where
 #: it stopped by this fraction of the strength (of the sliding friction): on a settled layer
