@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from transient.discrete import operator as op
+from transient.discrete.interface import NCELLS
 from transient.discrete.walls import NWALL
 from transient.experiments.run import setup
 from transient.io.scene import load_scene
@@ -69,19 +70,19 @@ def test_chord_slopes_equal_the_cold_solved_differences(yielding, law):
     and 4e-8 in a layer redepositing at 160 Pa, 0.05 m/s, where the slip is within the
     wall's smoothing); at the conducting one to ≤ 3.3e-6, the noise of its wall solves
     either way (a flux ∝ T_1 − T_w, ~1e-3 of T: docs/numerics.md §15; the cold differences
-    move by 1e-4 when the step is cut tenfold). A difference at fixed wall values instead gave
-    +2.88 where these give −3.78 in that redepositing layer."""
+    move by 1e-4 when the step is cut tenfold). A difference at fixed wall values instead had
+    the wrong sign in that redepositing layer (docs/numerics.md §11.1)."""
     eq, data, t = yielding
     tol = 1e-5 if eq.Kl else 1e-10
     x, lk, dirs = _directions(eq, data, t, law)
     bins = (eq.locked.nu, eq.locked.kind, eq.locked.dmb, eq.lawp)
-    res, s, ds = np.empty(NWALL), np.empty(4), np.empty(6)
+    res, s, ds, cw = np.empty(NWALL), np.empty(4), np.empty(6), np.empty(NCELLS)
     K = data.shape[-1]
     L._gap_solve(law, *x[:5], K, x[5], x[6], eq.P, *bins, res, lk, x[7], x[8], s)
     assert s[3] == 1.0  # the cold solve converged
-    assert L._wall_partials(law, x, s, K, eq.P, *bins, res, lk, ds)
+    assert L._wall_partials(law, x, s, K, eq.P, *bins, res, lk, ds, cw)
     for v, h in dirs:
-        chord = L._gap_slope(law, x, v, h, s, ds, K, eq.P, *bins, res, lk)
-        cold = L._slope(law, x, v, h, False, s, ds, K, eq.P, *bins, res, lk)
+        chord = L._gap_slope(law, x, v, h, s, ds, K, eq.P, *bins, res, lk, cw)
+        cold = L._slope(law, x, v, h, False, s, ds, K, eq.P, *bins, res, lk, cw)
         assert math.isfinite(chord) and chord != 0.0
         assert abs(chord - cold) <= tol * abs(cold), (chord, cold)

@@ -72,20 +72,31 @@ def bottom_wall_T(u1, u2, w1, w2, dm, K, N, Ub, P, res):
     return -res[W_TAU], res[W_NU], Tw, ok
 
 
+#: length of the work array of :func:`bottom_cells`: (u, T, ν) of the lowest cell and of
+#: the one above, their centres' distances from the wall, the normal stress at the wall
+NCELLS = 9
+
+
 @jit
-def bottom_wall_residual(uw, lw, u1, u2, w1, w2, dm, K, N, Ub, P, res):
+def bottom_cells(u1, u2, w1, w2, dm, K, N, P, cw):
+    """The two cells next to the lower wall as :func:`bottom_wall_solve` has them (arguments
+    as there), into ``cw`` (length NCELLS), for :func:`bottom_wall_residual`: computed once
+    per state, while iterations on the wall values evaluate the residuals many times."""
+    cw[6], cw[7] = _near_cells(u1, u2, w1, w2, dm, K, N, P, cw[0:3], cw[3:6])
+    cw[8] = N + P[GRAV] * K * dm
+
+
+@jit
+def bottom_wall_residual(uw, lw, Ub, P, cw, res):
     """The lower wall's two conditions at given wall values (u_w in m/s, lw = ln T_w), with
-    the cells as in :func:`bottom_wall_solve`, without solving them: fills ``res`` (the two
-    residuals, the stress, ν_w, ...; res[W_NU] on entry starts the ν_w solve). With the
-    no-slip switch u_w is the wall's speed Ub whatever ``uw`` says. Chord iterations on
-    these residuals follow the solved wall values along a direction of the state
+    the cells ``cw`` of :func:`bottom_cells` and the wall's speed Ub (m/s), without solving
+    them: fills ``res`` (the two residuals, the stress, ν_w, ...; res[W_NU] on entry starts
+    the ν_w solve). With the no-slip switch u_w is Ub whatever ``uw`` says. Chord iterations
+    on these residuals follow the solved wall values along a direction of the state
     (:func:`transient.models.locked._gap_slope`)."""
-    c1 = np.empty(3)
-    c2 = np.empty(3)
-    y1, y2 = _near_cells(u1, u2, w1, w2, dm, K, N, P, c1, c2)
     if P[SW_SLIP] < 0.5:
         uw = Ub
-    wall_residual(uw, lw, False, Ub, N + P[GRAV] * K * dm, c1, c2, y1, y2, P, res, False)
+    wall_residual(uw, lw, False, Ub, cw[8], cw[0:3], cw[3:6], cw[6], cw[7], P, res, False)
 
 
 def new_wall_work() -> np.ndarray:

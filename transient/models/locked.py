@@ -64,7 +64,7 @@ import numpy as np
 from pde import CartesianGrid
 
 from ..discrete import operator as op
-from ..discrete.interface import bottom_wall_residual, bottom_wall_solve
+from ..discrete.interface import NCELLS, bottom_cells, bottom_wall_residual, bottom_wall_solve
 from ..discrete.jacobian import du_step
 from ..discrete.layout import (R_SCAL, R_WALL_BOTTOM, S_TWB, WK_STATE, Diagnostics, cell_nu, nu_at_bottom_wall,
                               set_mass_rate, stress_at_bottom)
@@ -104,10 +104,10 @@ CHORD = 20
 #: on it, at first order (−8.1e-4 at 1e-5 s on a load drop ÷10 at once; protocols/
 #: constraint_time.py, docs/numerics.md §11.1): give such a jump a ramp, or set it smaller.
 #: 1e-5 s rather than the earlier 1e-4 s for the cost: at 1e-4 s the 160 Pa staircase's
-#: slow redeposition (protocols/uL_hysteresis.py, last level) took 213–228 or 2,749 steps
+#: slow redeposition (protocols/uL_hysteresis.py, last level) took 213 or 2,749 steps
 #: depending only on the last bits of the arithmetic (the constraint's relaxation, rate
 #: 1/τ_G, then sat where the steps are a few τ_G, and BDF kept failing Newton and rejecting
-#: steps); at 1e-5 and 3e-5 s 123 and 72 steps in every variant measured. A trade, not free:
+#: steps); at 1e-5 and 3e-5 s 123 and 72 steps. A trade, not free:
 #: fast start-ups that shear through the sample and redeposit take more steps at 1e-5 s
 #: (537 → 7,957 for 160 Pa, 2 m/s in 10 ms; docs/numerics.md §11.1).
 TAU_G = 1e-5
@@ -185,6 +185,17 @@ def _strength_scale(Sy, sig, Kl, lawp):
 
 
 @jit
+def _gap_value(law, Sb, nuw, Tw, Ms, N, P, bnu, bkind, dmb, lawp, lk):
+    """G (Pa) from the stress S_b (Pa), ν_w and T_w (m²/s²) at the lower wall: S_b − S_y
+    yielding (the heated strength at T_w at a conducting interface), S_b − S_c redepositing."""
+    if law == LAW_YIELD:
+        if lk[0] > 0.5:
+            return Sb - _strength_heated(Ms, N + P[op.GRAV] * Ms, Tw, bnu, bkind, dmb, lawp, P)
+        return Sb - _strength(Ms, N + P[op.GRAV] * Ms, bnu, bkind, dmb, lawp)
+    return Sb - frictional_stress(nuw, P) * P[op.SINPHI]
+
+
+@jit
 def _gap_solve(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1, s):
     """The active interface condition, zero on it (Pa): S_b − S_y on the yield line,
     S_b − S_c at a redeposition point; from the two cells next to the interface, with the
@@ -197,12 +208,7 @@ def _gap_solve(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res,
         set_interface_face(P, (lk[1] - Ms) / lk[0], lk[2], lk[3], math.exp(wl0), math.exp(wl1))
     uw, Tw, ok = bottom_wall_solve(u1, u2, w1, w2, Ms / K, K, N, Ub, P, res)
     s[0], s[1], s[2], s[3] = uw, math.log(max(Tw, 1e-300)), res[W_NU], 1.0 if ok else 0.0
-    Sb = -res[W_TAU]
-    if law == LAW_YIELD:
-        if lk[0] > 0.5:
-            return Sb - _strength_heated(Ms, N + P[op.GRAV] * Ms, Tw, bnu, bkind, dmb, lawp, P)
-        return Sb - _strength(Ms, N + P[op.GRAV] * Ms, bnu, bkind, dmb, lawp)
-    return Sb - frictional_stress(res[W_NU], P) * P[op.SINPHI]
+    return _gap_value(law, -res[W_TAU], res[W_NU], Tw, Ms, N, P, bnu, bkind, dmb, lawp, lk)
 
 
 @jit
@@ -213,26 +219,28 @@ def _gap(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, w
 
 
 @jit
-def _gap_at(law, uw, lw, x, K, P, bnu, bkind, dmb, lawp, res, lk):
-    """G (Pa) as :func:`_gap_solve` has it, but at given lower-wall values (u_w in m/s,
-    lw = ln T_w) instead of the solved ones; x = [u_1, u_2, ln T_1, ln T_2, M_s, N, U_b,
-    ln T_l0, ln T_l1] (SI). ``res`` receives the wall residuals there (res[W_NU] on entry
-    starts the ν_w solve)."""
+def _gap_cells(x, K, P, lk, cw):
+    """Prepare :func:`_gap_at` at the state x = [u_1, u_2, ln T_1, ln T_2, M_s, N, U_b,
+    ln T_l0, ln T_l1] (SI): the locked grid's face into P (a conducting interface) and the two
+    cells next to the interface into ``cw`` (``bottom_cells``)."""
     Ms = x[4]
-    N = x[5]
     if lk[0] > 0.5:
         set_interface_face(P, (lk[1] - Ms) / lk[0], lk[2], lk[3], math.exp(x[7]), math.exp(x[8]))
-    bottom_wall_residual(uw, lw, x[0], x[1], x[2], x[3], Ms / K, K, N, x[6], P, res)
-    Sb = -res[W_TAU]
-    if law == LAW_YIELD:
-        if lk[0] > 0.5:
-            return Sb - _strength_heated(Ms, N + P[op.GRAV] * Ms, math.exp(lw), bnu, bkind, dmb, lawp, P)
-        return Sb - _strength(Ms, N + P[op.GRAV] * Ms, bnu, bkind, dmb, lawp)
-    return Sb - frictional_stress(res[W_NU], P) * P[op.SINPHI]
+    bottom_cells(x[0], x[1], x[2], x[3], Ms / K, K, x[5], P, cw)
 
 
 @jit
-def _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk):
+def _gap_at(law, uw, lw, x, P, bnu, bkind, dmb, lawp, res, lk, cw):
+    """G (Pa) as :func:`_gap_solve` has it, but at given lower-wall values (u_w in m/s,
+    lw = ln T_w) instead of the solved ones, at the state x prepared by :func:`_gap_cells`
+    into ``cw``. ``res`` receives the wall residuals there (res[W_NU] on entry starts the
+    ν_w solve)."""
+    bottom_wall_residual(uw, lw, x[6], P, cw, res)
+    return _gap_value(law, -res[W_TAU], res[W_NU], math.exp(lw), x[4], x[5], P, bnu, bkind, dmb, lawp, lk)
+
+
+@jit
+def _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk, cw):
     """dG/dε (Pa per unit ε) along x + ε v, the lower wall's values following the state: the
     central difference of G at x ± h v, the wall there solved by chord iterations from its
     solution at x, s = (u_w, ln T_w, ν_w), with the inverse of the wall conditions' Jacobian
@@ -249,12 +257,13 @@ def _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk):
     uscale = max(abs(x[6]), abs(x[0]), abs(x[1]), 1e-9)
     for k in range(2):
         xp = x + (h if k == 0 else -h) * v
+        _gap_cells(xp, K, P, lk, cw)
         uw = s[0]
         lw = s[1]
         done = False
         for it in range(CHORD):
             res[W_NU] = s[2]
-            _gap_at(law, uw, lw, xp, K, P, bnu, bkind, dmb, lawp, res, lk)
+            _gap_at(law, uw, lw, xp, P, bnu, bkind, dmb, lawp, res, lk, cw)
             r1 = res[W_R_SHEAR]
             r2 = res[W_R_ENERGY]
             du = ds[2] * r1 + ds[3] * r2
@@ -269,12 +278,12 @@ def _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk):
         if not done:
             return math.nan
         res[W_NU] = s[2]
-        G[k] = _gap_at(law, uw, lw, xp, K, P, bnu, bkind, dmb, lawp, res, lk)
+        G[k] = _gap_at(law, uw, lw, xp, P, bnu, bkind, dmb, lawp, res, lk, cw)
     return (G[0] - G[1]) / (2.0 * h)
 
 
 @jit
-def _wall_partials(law, x, s, K, P, bnu, bkind, dmb, lawp, res, lk, ds):
+def _wall_partials(law, x, s, K, P, bnu, bkind, dmb, lawp, res, lk, ds, cw):
     """The inverse Jacobian of the lower wall's conditions in (u_w, ln T_w) at the solved
     values s (see :func:`_gap_slope`) into ds[2:6] (row-major), by forward differences with
     the steps of the wall's own Newton iteration (1e-7 of the speed scale, 1e-7 in ln T_w).
@@ -283,21 +292,22 @@ def _wall_partials(law, x, s, K, P, bnu, bkind, dmb, lawp, res, lk, ds):
     is singular; the caller then solves the wall at every perturbed state."""
     if s[3] < 0.5:
         return False
+    _gap_cells(x, K, P, lk, cw)
     res[W_NU] = s[2]
-    _gap_at(law, s[0], s[1], x, K, P, bnu, bkind, dmb, lawp, res, lk)
+    _gap_at(law, s[0], s[1], x, P, bnu, bkind, dmb, lawp, res, lk, cw)
     r1 = res[W_R_SHEAR]
     r2 = res[W_R_ENERGY]
     if not (abs(r1) <= 1e-9 * res[W_SCALE_SHEAR] and abs(r2) <= 1e-9 * res[W_SCALE_ENERGY]):
         return False
     hl = 1e-7
     res[W_NU] = s[2]
-    _gap_at(law, s[0], s[1] + hl, x, K, P, bnu, bkind, dmb, lawp, res, lk)
+    _gap_at(law, s[0], s[1] + hl, x, P, bnu, bkind, dmb, lawp, res, lk, cw)
     j12 = (res[W_R_SHEAR] - r1) / hl
     j22 = (res[W_R_ENERGY] - r2) / hl
     if P[op.SW_SLIP] > 0.5:
         hu = 1e-7 * max(abs(x[6]), abs(x[0]), abs(x[1]), 1e-9)
         res[W_NU] = s[2]
-        _gap_at(law, s[0] + hu, s[1], x, K, P, bnu, bkind, dmb, lawp, res, lk)
+        _gap_at(law, s[0] + hu, s[1], x, P, bnu, bkind, dmb, lawp, res, lk, cw)
         j11 = (res[W_R_SHEAR] - r1) / hu
         j21 = (res[W_R_ENERGY] - r2) / hu
         det = j11 * j22 - j12 * j21
@@ -348,6 +358,7 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     res = np.empty(NWALL)
     sw_ = np.empty(4)
     ds = np.empty(6)
+    cw = np.empty(NCELLS)
     u1, u2, w1, w2 = u[K - 1], u[K - 2], w[K - 1], w[K - 2]
     cond = lk[0] > 0.5
     wl0 = wl[0] if cond else 0.0
@@ -361,7 +372,7 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     G = _gap_solve(law, u1, u2, w1, w2, Ms, K, N, Ub, P, bnu, bkind, dmb, lawp, res, lk, wl0, wl1, sw_) - G0
     x = np.empty(9)
     x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8] = u1, u2, w1, w2, Ms, N, Ub, wl0, wl1
-    implicit = _wall_partials(law, x, sw_, K, P, bnu, bkind, dmb, lawp, res, lk, ds)
+    implicit = _wall_partials(law, x, sw_, K, P, bnu, bkind, dmb, lawp, res, lk, ds, cw)
     v = np.empty(9)
     # a: along the frozen-interface evolution
     r = max(abs(du[K - 1]) / su, abs(du[K - 2]) / su, abs(dw[K - 1]) / sw, abs(dw[K - 2]) / sw,
@@ -373,7 +384,7 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
         h = 1.0 / r
         v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8] = (du[K - 1], du[K - 2], dw[K - 1], dw[K - 2], 0.0,
                                                                 Ndot, Ubdot, dl0, dl1)
-        a = _slope(law, x, v, h, implicit, sw_, ds, K, P, bnu, bkind, dmb, lawp, res, lk)
+        a = _slope(law, x, v, h, implicit, sw_, ds, K, P, bnu, bkind, dmb, lawp, res, lk, cw)
     # b: along the interface motion (the remap of the law's sign, per unit Ṁ_s)
     T = np.exp(w)
     Ru = np.zeros(K)
@@ -392,7 +403,7 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
     h = 1.0 / r
     v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8] = (Ru[K - 1], Ru[K - 2], Rw[K - 1], Rw[K - 2], sgn, 0.0,
                                                             0.0, rl0, rl1)
-    b = sgn * _slope(law, x, v, h, implicit, sw_, ds, K, P, bnu, bkind, dmb, lawp, res, lk)
+    b = sgn * _slope(law, x, v, h, implicit, sw_, ds, K, P, bnu, bkind, dmb, lawp, res, lk, cw)
     if cond:
         # leave the interface face of the state itself (the operator's cached wall solve
         # belongs to it)
@@ -403,11 +414,11 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
 
 
 @jit
-def _slope(law, x, v, h, implicit, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk):
+def _slope(law, x, v, h, implicit, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk, cw):
     """dG/dε along x + ε v (Pa per unit ε): :func:`_gap_slope` where the wall partials are
     usable, else central differences of the cold-solved G at x ± h v."""
     if implicit:
-        g = _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk)
+        g = _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk, cw)
         if math.isfinite(g):
             return g
     xp = x + h * v
