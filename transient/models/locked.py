@@ -417,6 +417,11 @@ def _limit_rate(law, u, w, du, dw, Ms, N, Ndot, Ub, Ubdot, Tin, tau_G, G0, P, bn
 def _slope(law, x, v, h, implicit, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk, cw):
     """dG/dε along x + ε v (Pa per unit ε): :func:`_gap_slope` where the wall partials are
     usable, else central differences of the cold-solved G at x ± h v."""
+    if not (h > 0.0 and math.isfinite(h) and np.all(np.isfinite(v))):
+        # a trial state far off (rates or remap overflowed): the wall solves at its NaN
+        # perturbed states would run every iteration to its limit (~0.4 s each) before the
+        # evaluation fails anyway
+        return math.nan
     if implicit:
         g = _gap_slope(law, x, v, h, s, ds, K, P, bnu, bkind, dmb, lawp, res, lk, cw)
         if math.isfinite(g):
