@@ -14,8 +14,9 @@ Methods
   block-tridiagonal sparsity, persistent across trackers, restarted at kinks), timed
   after a warm-up run (numba cache loading / compilation reported apart);
 * ``RadauSolver`` (the same with Radau IIA);
-* ``CVODESolver`` (SUNDIALS CVODE through scikit-sundae, BDF orders ≤ 2, banded Jacobian of
-  the interleaved unknowns);
+* ``CVODESolver`` (SUNDIALS CVODE through scikit-sundae, BDF orders ≤ 2 as the scenes run
+  it, and with all orders ≤ 5 at tight tolerances, "CVODE-o5"; banded Jacobian of the
+  interleaved unknowns);
 * py-pde's explicit adaptive Runge–Kutta–Fehlberg 4(5) (``RungeKuttaSolver(adaptive=True)``,
   numba backend, the PDE's compiled ``make_evolution_rate``), capped by wall time.
 
@@ -29,10 +30,16 @@ ramp its step is stability-limited at |λ| dt = c, with c and the cost per step 
 the stretch (c ≈ 3, the RKF45 real-axis limit), so it needs at least ∫_{0.2 s}^{5 s} ρ/c dt
 steps. On the stretch the explicit solver runs to the end and the ratio is measured.
 
-Errors: S (shear stress on the upper plate, Pa) at t = 5 s against the steady solver on
+Each implicit start-up runs ``--repeat`` times (3) at the start and once more after each
+explicit run, and its fastest CPU time is kept (its steps are the same each time; the speed
+of a shared machine drifts over the minutes of the explicit runs). Errors: S (shear
+stress on the upper plate, Pa) at t = 5 s against the steady solver on
 the same grid with the same regularisation (``steady.solve_complete(physics=...)``); for
-the capped explicit runs and on the stretch, against a BDF reference (rtol = 1e-10 for
-stretches up to 1 s, else 1e-9). All S errors are relative to the settled S (S passes
+the transient (0.1, 0.3, 1 s), the capped explicit runs and the stretch, against the
+time-converged reference on the same grid (Radau at rtol = 1e-10, ``benchmarks.reference``:
+within 8e-14 of Radau at 1e-11; the BDF reference used before was 8.5e-10 off at 0.3 s).
+An explicit run that gets through (``--explicit-cap 3000``) is compared with every
+implicit run at equal or smaller error, along the transient and settled. All S errors are relative to the settled S (S passes
 through 0 at the start). Compilation (numba, py-pde's jitted steppers) is timed apart.
 
 Then whole-process timings (median of 5 after a warm-up run) of ``python -m transient run``
@@ -40,9 +47,12 @@ on the default scene and of ``python -m transient steady ... --json``, and the i
 of the package and of what it may load.
 
 Run time: ~5 min with the default cap of 60 s per explicit run (three explicit runs with
-their compilation dominate), ~1.5 min with ``--quick``.
+their compilation dominate), ~1.5 min with ``--quick``; with ``--explicit-tol 1e-4
+--explicit-tol 1e-6 --explicit-tol 1e-9 --explicit-cap 3000`` (every explicit run to
+completion, docs/performance.md §4) ~25 min.
 
-Usage: ``python protocols/bench_transient.py [--quick] [--explicit-cap S] [--cells K] [--csv PATH]``
+Usage: ``python protocols/bench_transient.py [--quick] [--explicit-cap S] [--explicit-tol TOL ...]
+[--repeat N] [--cells K] [--csv PATH] [--no-processes]``
 
 The helpers (runs of every solver, observations, tables) are in
 ``transient.experiments.benchmarks``.
@@ -80,10 +90,14 @@ def main(argv=None):
     ap.add_argument("--cells", type=int, default=CELLS, help=f"cells (default {CELLS})")
     ap.add_argument("--csv", type=Path, default=None, help="also write the table as CSV here")
     ap.add_argument("--no-processes", action="store_true", help="skip the whole-process timings")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="runs of each implicit start-up, the fastest (CPU) kept (default 3)")
     ap.add_argument("--explicit-tol", type=float, action="append", default=None,
                     help=f"explicit tolerance(s) to run (repeatable; default {EXPLICIT_TOL:g} and 1e-9). With "
                          "--explicit-cap 3000 one tolerance runs the start-up to completion (~10-15 min)")
     a = ap.parse_args(argv)
+    if a.repeat < 1:
+        ap.error(f"--repeat = {a.repeat} is outside the allowed range >= 1")
     cap = a.explicit_cap if a.explicit_cap is not None else (15.0 if a.quick else EXPLICIT_CAP)
     K = a.cells
 
@@ -116,14 +130,49 @@ def main(argv=None):
     runs = {}
     # "BDF-SuperLU": the same BDF with scipy's own sparse LU of the Newton matrix (the
     # baseline of the banded LU, transient/solve/banded.py), side by side in this run
-    for rtol, cls, kw in [(RTOL, BDFSolver, None), (RTOL, BDFSolver, {"banded": False}), (1e-8, BDFSolver, None),
-                          (RTOL, RadauSolver, None), (RTOL, CVODESolver, None), (1e-7, CVODESolver, None)]:
-        if a.quick and cls is RadauSolver:
-            continue
-        r = run_bdf(eq, rest_state(eq, K), T_END, obs_t, rtol=rtol, cls=cls, solver_kw=kw,
-                    name="BDF-SuperLU" if kw else None)
-        runs[(r.method, rtol)] = r
-        show(row("start-up", r, abs(r.value(T_END) - S_ss) / S_ss, "S(5 s) vs steady/S_ss"))
+    # "CVODE-o5": CVODE with all its BDF orders (the scenes use orders <= 2, which lose at
+    # tight tolerances: docs/performance.md §4)
+    # BDF from 1e-4 (py-pde's default tolerance of its explicit solver) to 1e-8, so that
+    # every explicit run below finds the BDF run at its error
+    configs = [(RTOL, BDFSolver, None, None), (RTOL, BDFSolver, {"banded": False}, "BDF-SuperLU"),
+               (1e-4, BDFSolver, None, None), (1e-5, BDFSolver, None, None), (5e-7, BDFSolver, None, None),
+               (1e-7, BDFSolver, None, None), (1e-8, BDFSolver, None, None),
+               (RTOL, RadauSolver, None, None), (1e-7, RadauSolver, None, None),
+               (RTOL, CVODESolver, None, None), (1e-7, CVODESolver, None, None),
+               (1e-7, CVODESolver, {"max_order": 5}, "CVODE-o5"), (1e-8, CVODESolver, {"max_order": 5}, "CVODE-o5")]
+    if a.quick:
+        configs = [c for c in configs if not (c[1] is RadauSolver or c[3] == "CVODE-o5"
+                                              or (c[1] is BDFSolver and c[0] in (1e-4, 1e-5, 5e-7, 1e-7)))]
+    where = {}  # (method, rtol) -> index of its "start-up" row
+
+    def time_implicit(repeat):
+        """Run every implicit start-up ``repeat`` times and keep its fastest run so far (the
+        steps are the same each time; the machine's speed drifts, so the runs are timed
+        again after each explicit run, which takes minutes)."""
+        for rtol, cls, kw, name in configs:
+            for _ in range(repeat):
+                r = run_bdf(eq, rest_state(eq, K), T_END, obs_t, rtol=rtol, cls=cls, solver_kw=kw, name=name)
+                key = (r.method, rtol)
+                if key not in runs or r.cpu < runs[key].cpu:
+                    runs[key] = r
+                    new_row = row("start-up", r, abs(r.value(T_END) - S_ss) / S_ss, "S(5 s) vs steady/S_ss")
+                    if key in where:
+                        rows[where[key]] = new_row
+                    else:
+                        where[key] = len(rows)
+                        show(new_row)
+
+    time_implicit(a.repeat)
+    # the time error along the transient, against the time-converged reference on this grid
+    ref = reference(eq, rest_state(eq, K), T_END, obs_t)
+
+    def errors(r):
+        """(largest |ΔS| at 0.1, 0.3, 1 s against the reference, |ΔS(5 s)| against the
+        steady solver), both relative to the settled S."""
+        e_t = max(abs(r.value(t) - ref.value(t)) / S_ss for t in obs_t[:3])
+        return e_t, abs(r.value(T_END) - S_ss) / S_ss
+
+    print(f"reference: Radau rtol {ref.tol:g}, {ref.steps} steps, {ref.cpu:.2f} s CPU", flush=True)
     bdf = runs[("BDF", RTOL)]
     slu = runs[("BDF-SuperLU", RTOL)]
     cv = runs[("CVODE", RTOL)]
@@ -143,6 +192,7 @@ def main(argv=None):
     ex_tols = a.explicit_tol or ([EXPLICIT_TOL] if a.quick else [EXPLICIT_TOL, 1e-9])
     for tol in ex_tols:
         ex = run_explicit(eq, rest_state(eq, K), T_END, obs_t, tol=tol, cap=cap)
+        time_implicit(1)
         t_x = ex.t_reached
         if t_x <= 0:
             show(row("start-up", ex, math.nan, ex.message))
@@ -150,13 +200,19 @@ def main(argv=None):
         ref_x = reference(eq, rest_state(eq, K), t_x)
         bdf_x = run_bdf(eq, rest_state(eq, K), t_x, [], rtol=RTOL)
         e_x, e_b = s_err(ex.final, ref_x.final, t_x), s_err(bdf_x.final, ref_x.final, t_x)
-        show(row("start-up", ex, e_x, f"S(t={t_x:.3g}) vs BDF-ref/S_ss"))
-        show(row(f"start-up to t={t_x:.3g}", bdf_x, e_b, f"S(t={t_x:.3g}) vs BDF-ref/S_ss"))
+        show(row("start-up", ex, e_x, f"S(t={t_x:.3g}) vs Radau-ref/S_ss"))
+        show(row(f"start-up to t={t_x:.3g}", bdf_x, e_b, f"S(t={t_x:.3g}) vs Radau-ref/S_ss"))
         ex_runs.append((ex, bdf_x, e_x, e_b))
         print(f"  explicit tol {tol:g}: {ex.status} after {ex.wall:.1f} s at t = {t_x:.4g} s, {ex.steps} steps, "
               f"{ex.nrhs} rhs, dt mean {fmt(ex.extra.get('dt_mean'))} s (min {fmt(ex.extra.get('dt_min'))}, "
               f"max {fmt(ex.extra.get('dt_max'))}), compile {ex.compile:.1f} s; S error {e_x:.2e} vs BDF rtol "
               f"{RTOL:g} {e_b:.2e}; measured speed ratio to t = {t_x:.3g} s: {ex.wall / bdf_x.wall:.3g}x", flush=True)
+
+    b = runs[("BDF", RTOL)]
+    print(f"implicit start-ups, fastest of {a.repeat} runs and one after each explicit run: BDF rtol {RTOL:g} "
+          f"{b.cpu:.3f} s CPU", flush=True)
+    for r in runs.values():
+        show(row("start-up: S(0.1, 0.3, 1 s)", r, errors(r)[0], "max_t |dS| vs Radau-ref/S_ss"))
 
     # --- smoother stretch: settled at 1.2 m/s -> 1.3 m/s ---------------------------
     eq2 = startup_pde(u_table=[[0.0, U_FINAL], [STRETCH_RAMP, STRETCH_U]])
@@ -173,7 +229,7 @@ def main(argv=None):
     stretch = [run_bdf(eq2, st0, STRETCH_END, s_t, rtol=rt) for rt in (1e-6, 1e-8, 1e-9)]
     stretch.append(run_explicit(eq2, st0, STRETCH_END, s_t, tol=EXPLICIT_TOL, cap=cap, dt0=1e-6))
     for r in stretch:
-        show(row(f"stretch {U_FINAL}->{STRETCH_U}", r, stretch_err(r), "max_t |dS| vs BDF-ref/S_ss"))
+        show(row(f"stretch {U_FINAL}->{STRETCH_U}", r, stretch_err(r), "max_t |dS| vs Radau-ref/S_ss"))
     ex2 = stretch[-1]
     e2 = stretch_err(ex2)
     match = next((r for r in stretch[:-1] if stretch_err(r) <= e2), stretch[-2])
@@ -210,13 +266,8 @@ def main(argv=None):
         if ex.t_reached >= T_END * (1 - 1e-12):
             # the explicit run got through (a long enough cap): nothing to extrapolate; compare
             # every implicit run at its own error, both on the settled S and along the transient
-            ref = reference(eq, rest_state(eq, K), T_END, obs_t)
-
-            def errors(r):
-                e_t = max(abs(r.value(t) - ref.value(t)) / S_ss for t in obs_t[:3])
-                return e_t, abs(r.value(T_END) - S_ss) / S_ss
-
             ex_t, ex_s = errors(ex)
+            show(row("start-up: S(0.1, 0.3, 1 s)", ex, ex_t, "max_t |dS| vs Radau-ref/S_ss"))
             print(f"explicit tol {ex.tol:g}, start-up to {T_END} s: complete, {ex.wall:.4g} s wall, "
                   f"{ex.cpu:.4g} s CPU, {ex.steps} steps; S error along the transient (0.1, 0.3, 1 s) "
                   f"{ex_t:.2e}, settled {ex_s:.2e}", flush=True)
@@ -227,6 +278,15 @@ def main(argv=None):
                 print(f"  {meth} rtol {rt:g}: {r.cpu:.3f} s CPU, errors {r_t:.2e} / {r_s:.2e}: explicit / "
                       f"this = {ex.cpu / r.cpu:.4g}x CPU, {ex.wall / r.wall:.4g}x wall ({equal}; target "
                       f">= 1000x)", flush=True)
+            at_equal = [r for r in runs.values()
+                        if errors(r)[0] <= ex_t and errors(r)[1] <= max(ex_s, 1e-14)]
+            if at_equal:
+                best = min(at_equal, key=lambda r: r.cpu)
+                print(f"  fastest at equal or smaller error: {best.method} rtol {best.tol:g}, "
+                      f"{ex.cpu / best.cpu:.4g}x CPU (target >= 1000x: "
+                      f"{'met' if ex.cpu / best.cpu >= 1000 else 'NOT met'})", flush=True)
+            else:
+                print("  no implicit run of this benchmark is at equal or smaller error", flush=True)
             continue
         wall_full = ex.wall + wall_flow
         ratio = wall_full / use.wall

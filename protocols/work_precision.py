@@ -5,10 +5,12 @@ What it simulates
 (1) The start-up transient of docs/numerics.md §8: glass, N = 1000 Pa, u_L ramped from rest to
     1.2 m/s in 0.2 s, T = 1e-8 m²/s² at rest; observed: the shear stress on the upper plate
     S(t) and the height H(t) at t = 0.1, 0.3 and 1.0 s.
-    Reference: BDF at rtol = 1e-10 (atol_u = 1e-12 m/s, atol_lnT = 1e-10) on 128 and 256
-    cells (64 and 128 with --quick), Richardson-extrapolated in space with the order measured
-    from the 64/128/256 series. "Total" errors are against this reference; "time" errors are
-    against the rtol = 1e-10 run on the method's own grid (they isolate the time integration).
+    Reference: Radau at rtol = 1e-10 (atol_u = 1e-12 m/s, atol_lnT = 1e-10; within 8e-14 of
+    rtol 1e-11 on 64 cells, ``benchmarks.reference``) on 128 and 256 cells (64 and 128 with
+    --quick), Richardson-extrapolated in space with the order measured from the 64/128/256
+    series. "Total" errors are against this reference; "time" errors are against the
+    reference run on the method's own grid (they isolate the time integration). (BDF at
+    rtol 1e-10, the reference before, was itself 1.2e-10 off at 0.3 s.)
 (2) The settled state (t = 5 s of the same start-up): S, H (load mode) and N (volume mode,
     H held at the converged steady height) against the steady solver
     (``steady.solve_complete``, same regularisation) on a converged grid: Richardson from
@@ -18,7 +20,8 @@ Methods, side by side
 ---------------------
 * BDFSolver (transient.solver) at rtol 1e-3 … 1e-8 on 16, 32, 64, 128 cells;
 * RadauSolver at rtol 1e-3 … 1e-8 (64 cells);
-* CVODESolver (SUNDIALS CVODE, BDF orders ≤ 2, banded; optional scikit-sundae) at rtol
+* CVODESolver (SUNDIALS CVODE, BDF orders ≤ 2 as the scenes run it and, "CVODE-o5", all
+  orders ≤ 5; banded; optional scikit-sundae) at rtol
   1e-3 … 1e-8 (64 cells);
 * py-pde's explicit adaptive Runge–Kutta–Fehlberg (numba), capped by wall time;
 * py-pde's stock implicit Euler (fixed dt, fixed-point iteration) at several dt: it fails
@@ -85,7 +88,7 @@ QUICK = dict(GRIDS=[16, 32, 64], RTOLS=[1e-3, 1e-5, 1e-7], REF_GRIDS=[32, 64, 12
              VOLUME_GRIDS=[16, 32])
 
 # Okabe–Ito colours; BDF's four grids differ in colour shade, marker and line style
-METHOD_STYLE = {"BDF": ("#0072B2", "o"), "Radau": ("#E69F00", "s"), "CVODE": ("#D55E00", "P"),
+METHOD_STYLE = {"BDF": ("#0072B2", "o"), "Radau": ("#E69F00", "s"), "CVODE": ("#D55E00", "P"), "CVODE-o5": ("#7a1f00", "X"),
                 "pde-RK45": ("#009E73", "^"), "pde-implicit": ("#CC79A7", "x"), "scipy-BDF-dense": ("#888888", "D")}
 BDF_GRID_STYLE = {16: ("#56B4E9", "v", ":"), 32: ("#0072B2", "o", "-."), 64: ("#003f63", "s", "--"),
                   128: ("#1b2a6b", "h", "-")}
@@ -207,6 +210,12 @@ def main(argv=None):
         r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T1, OBS_TIMES, rtol=rtol, cls=CVODESolver,
                        cap=P["STARTUP_CAP"])
         record("startup", r, errs1(r))
+    # CVODE with all its BDF orders: loses at loose tolerances (the higher orders are not
+    # A-stable), wins at tight ones (docs/performance.md §4)
+    for rtol in P["RTOLS"]:
+        r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T1, OBS_TIMES, rtol=rtol, cls=CVODESolver,
+                       cap=P["STARTUP_CAP"], solver_kw={"max_order": 5}, name="CVODE-o5")
+        record("startup", r, errs1(r))
     for K, rtol in P["SCIPY"]:
         r = bt.run_scipy_dense(eq, bt.rest_state(eq, K), T1, OBS_TIMES, rtol=rtol)
         record("startup", r, errs1(r))
@@ -246,6 +255,9 @@ def main(argv=None):
     for rtol in (1e-4, 1e-6, 1e-8):
         r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T_SETTLED, [T_SETTLED], rtol=rtol, cls=CVODESolver)
         record("settled", r, errs2(r, P["RADAU_K"]))
+        r = bt.run_bdf(eq, bt.rest_state(eq, P["RADAU_K"]), T_SETTLED, [T_SETTLED], rtol=rtol, cls=CVODESolver,
+                       solver_kw={"max_order": 5}, name="CVODE-o5")
+        record("settled", r, errs2(r, P["RADAU_K"]))
     for K, rtol in P["SCIPY"][:2]:
         r = bt.run_scipy_dense(eq, bt.rest_state(eq, K), T_SETTLED, [T_SETTLED], rtol=rtol)
         record("settled", r, errs2(r, K))
@@ -282,7 +294,7 @@ def main(argv=None):
         print(f"  space, transient S({t}) (rtol 1e-10, K = {sorted(ref)}): "
               + ", ".join(f"{order(e[i], e[i + 1]):.3f}" for i in range(len(e) - 1)))
     for method, K in (("BDF", 64 if 64 in P["GRIDS"] else P["GRIDS"][-1]), ("Radau", P["RADAU_K"]),
-                      ("CVODE", P["RADAU_K"])):
+                      ("CVODE", P["RADAU_K"]), ("CVODE-o5", P["RADAU_K"])):
         sel = [r for r in rows if r["problem"] == "startup" and r["method"] == method and r["K"] == K
                and r["status"] == "ok" and r["err_S_time"] > 0]
         if len(sel) >= 2:

@@ -139,6 +139,8 @@ def test_version(tmp_path):
     ("run", "atol_u = 0.0", ["run.atol_u"]),
     ("run", "steady_tol = 1.0", ["run.steady_tol"]),
     ("run", "points = 2.5", ["run.points", "integer"]),
+    ("run", "cvode_max_order = 6", ["run.cvode_max_order", "[1, 5]"]),
+    ("run", "cvode_max_order = 2.5", ["run.cvode_max_order", "integer"]),
     ("run", "wall_limit = inf", ["run.wall_limit", "finite"]),
     ("output", "interval = nan", ["output.interval"]),
     ("output", "checkpoint = -1", ["output.checkpoint"]),

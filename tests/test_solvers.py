@@ -13,6 +13,8 @@ import pde
 from pde import PDE, Controller, DiffusionPDE, FieldCollection, MemoryStorage, ScalarField, UnitGrid
 from pde.solvers import registered_solvers
 from pde.solvers.base import SolverBase
+from pde.trackers.base import TrackerBase
+from pde.trackers.interrupts import FixedInterrupts
 
 from transient.solve.problem import UnsupportedPDE, box_pattern, colour_columns
 
@@ -155,6 +157,67 @@ def test_cvode_startup_settles_on_the_steady_state():
     assert abs(r.value(5.0) - st.S) / st.S < 1e-7
     i = r.extra["solver_info"]
     assert i["steps"] > 100 and i["njev"] > 0 and i["rejected_steps"] >= 0 and i["restarts"] == 2
+
+
+class _Interrupts(TrackerBase):
+    """A tracker that only stops the stepping at the given times (s)."""
+
+    def __init__(self, times):
+        super().__init__(interrupts=FixedInterrupts(times))
+
+    def handle(self, field, t):
+        pass
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_solution_does_not_depend_on_the_output_times(name):
+    """Stopping at 40 extra output times leaves the solution bit for bit unchanged: the
+    steppers interpolate to output times and step on. (CVODE's first-step estimate had used
+    the first output time as its tout, and its one-step mode returned t_n once more after an
+    interpolation: its solution at rtol 1e-8 moved by ~1e-8.)"""
+    from transient.experiments import benchmarks as bt
+
+    eq = bt.startup_pde()
+    st = bt.rest_state(eq, 16)
+    out = []
+    for times in ([], list(np.linspace(0.005, 0.295, 40))):
+        solver = SolverBase.from_name(name, eq, **bt.tolerances(1e-8))
+        ctl = Controller(solver, t_range=(0.0, 0.3), tracker=[_Interrupts(times)] if times else None)
+        out.append((ctl.run(st.copy()).data.copy(), solver.info["steps"]))
+    assert out[0][1] == out[1][1]
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+
+
+@pytest.mark.skipif(not HAVE_CVODE, reason="scikit-sundae not installed")
+@pytest.mark.parametrize("sets, order", [([], 2), (["run.cvode_max_order=5"], 5)])
+def test_the_scene_sets_cvode_s_highest_order(sets, order):
+    """run.cvode_max_order reaches the CVODE solver (default 2: docs/numerics.md §8)."""
+    from transient.experiments.run import make_model, make_solver
+    from transient.io.scene import load_scene
+
+    sc = load_scene(sets=["run.solver=cvode", *sets])
+    assert make_solver(sc, make_model(sc)).max_order == order
+
+
+def test_benchmark_reference_is_converged_in_time():
+    """The benchmarks' reference (Radau at rtol 1e-10) is converged in time: on the default
+    start-up at 16 cells it agrees with Radau at rtol 1e-11 to 1e-11 of S at 0.1 and 0.3 s
+    (2.7e-12 measured; 1e-11 and 1e-12 agree to 3e-14), while BDF at rtol 1e-9 (the reference
+    before: 7.5e-10 off here, 8.5e-10 on 64 cells) is more than ten times further off."""
+    from transient.experiments import benchmarks as bt
+
+    eq = bt.startup_pde()
+    st = bt.rest_state(eq, 16)
+    obs = [0.1, 0.3]
+    ref = bt.reference(eq, st, 0.3, obs)
+    tight = bt.run_bdf(eq, st, 0.3, obs, rtol=1e-11, cls=bt.RadauSolver)
+    bdf = bt.run_bdf(eq, st, 0.3, obs, rtol=1e-9)
+    scale = abs(tight.value(0.3))
+    e_ref = max(abs(ref.value(t) - tight.value(t)) for t in obs) / scale
+    e_bdf = max(abs(bdf.value(t) - tight.value(t)) for t in obs) / scale
+    assert ref.status == tight.status == "ok"
+    assert e_ref < 1e-11
+    assert e_bdf > 10 * e_ref
 
 
 class JumpingDecay(pde.PDEBase):

@@ -232,8 +232,9 @@ def run_bdf(eq, state, t_end, times=(), *, rtol=RTOL, cls=BDFSolver, name=None, 
     run = Run(name or cls.__name__.replace("Solver", ""), rtol, K)
     if cls is CVODESolver and name is None:
         run.method = "CVODE"
-    solver = cls(eq, **tolerances(rtol), **({"max_order": CVODE_MAX_ORDER} if cls is CVODESolver else {}),
-                 **(solver_kw or {}))
+    kw = {"max_order": CVODE_MAX_ORDER} if cls is CVODESolver else {}
+    kw.update(solver_kw or {})
+    solver = cls(eq, **tolerances(rtol), **kw)
     st = state.copy()
     obs_times = sorted(set(times) | {t_end})
     trackers = [_Observer(eq, obs_times, run)]
@@ -268,14 +269,16 @@ def run_bdf(eq, state, t_end, times=(), *, rtol=RTOL, cls=BDFSolver, name=None, 
 
 
 def reference(eq, state, t_end, times=(), *, t_start=0.0) -> Run:
-    """BDF at rtol = 1e-10 (atol_u = 1e-12 m/s, atol_lnT = 1e-10) for t_end ≤ 1 s, else 1e-9.
+    """Radau at rtol = 1e-10 (atol_u = 1e-12 m/s, atol_lnT = 1e-10): the time-converged
+    reference of S(t) on the state's grid.
 
-    Tighter tolerances stall on a settled flow: the operator's rates carry round-off noise
-    of ~3e-13 relative in τ (N_f ∝ (ν0 − ν)^-40 amplifies the round-off of ν), and BDF's
-    Newton test cannot be met once the step grows, so the step collapses to ~1e-7 s.
+    On the default start-up (64 cells, to 5 s) it agrees with Radau at rtol 1e-11 to
+    ≤ 8e-14 of S at 0.1, 0.3, 1 and 5 s; on 16 cells to 2.7e-12 (tests/test_solvers.py). BDF, the reference before, cannot get there: at rtol 1e-10 (to 1 s) it was
+    1.2e-10 off at 0.3 s, and at 1e-9 (to 5 s; tighter, its step collapses on the settled
+    flow, whose rates carry ~3e-13 of round-off noise) 8.5e-10 off, which had been quoted
+    as the explicit solver's error (docs/performance.md §4).
     """
-    rtol = 1e-10 if t_end - t_start <= 1.0 + 1e-12 else 1e-9
-    return run_bdf(eq, state, t_end, times, rtol=rtol, name="BDF-ref", t_start=t_start)
+    return run_bdf(eq, state, t_end, times, rtol=1e-10, cls=RadauSolver, name="Radau-ref", t_start=t_start)
 
 
 def _counting_copy(eq, guard_nonfinite=False):

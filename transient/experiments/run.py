@@ -44,7 +44,7 @@ SOLVERS = {
     "bdf": ("transient-bdf", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"]}),
     "radau": ("transient-radau", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"]}),
     "cvode": ("transient-cvode", lambda r: {"rtol": r["rtol"], "atol_u": r["atol_u"], "atol_lnT": r["atol_lnT"],
-                                            "max_order": 2}),
+                                            "max_order": r["cvode_max_order"]}),
     "explicit": ("runge-kutta", lambda r: {"adaptive": True, "tolerance": r["rtol"], "backend": "numba"}),
 }
 

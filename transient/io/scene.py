@@ -34,6 +34,9 @@
     [run]        until = "steady" | time in s;  t_max = cap in s when until = "steady" (60);
                  points = cells (64, 3 … 2048);  solver = "bdf" | "radau" | "cvode" | "explicit";
                  rtol (1e-6), atol_u (m/s, 1e-8), atol_lnT (1e-6);
+                 cvode_max_order = highest BDF order of the cvode solver (1 … 5, 2: the
+                 higher orders are not A-stable and cost steps at rtol ≥ 1e-6; at
+                 rtol ≤ 1e-7 order 5 is far more accurate, docs/performance.md §4);
                  steady_tol (1e-7), steady_window (s, 0.5);
                  wall_limit = wall-time limit in s (none by default): the run then stops as
                  interrupted, with what it computed written
@@ -73,7 +76,7 @@ DEFAULTS: dict = {
     "history": {},
     "physics": {},
     "run": {"until": "steady", "t_max": 60.0, "points": 64, "solver": "bdf", "rtol": 1e-6,
-            "atol_u": 1e-8, "atol_lnT": 1e-6, "steady_tol": 1e-7, "steady_window": 0.5,
+            "atol_u": 1e-8, "atol_lnT": 1e-6, "cvode_max_order": 2, "steady_tol": 1e-7, "steady_window": 0.5,
             "wall_limit": math.inf},
     "output": {"interval": 0.05, "profiles": True, "budgets": True, "checkpoint": 30.0},
 }
@@ -98,6 +101,7 @@ RANGES = {
     ("run", "until"): (0.0, 1e9, False, True, "s"),
     ("run", "t_max"): (0.0, 1e9, False, True, "s"),
     ("run", "points"): (3, MAX_POINTS, True, True, ""),
+    ("run", "cvode_max_order"): (1, 5, True, True, ""),
     ("run", "rtol"): (1e-13, 0.1, True, True, ""),
     ("run", "atol_u"): (1e-16, 1.0, True, True, "m s-1"),
     ("run", "atol_lnT"): (1e-14, 1.0, True, True, ""),
@@ -107,7 +111,7 @@ RANGES = {
     ("output", "interval"): (0.0, 1e6, False, True, "s"),
     ("output", "checkpoint"): (0.0, 3600.0, False, True, "s"),
 }
-INTEGER = {("initial", "bins"), ("run", "points")}
+INTEGER = {("initial", "bins"), ("run", "points"), ("run", "cvode_max_order")}
 BOOLEAN = {("output", "profiles"), ("output", "budgets")}
 
 DEFAULT_SCENE = Path(__file__).resolve().parents[1] / "scenes" / "default.toml"

@@ -286,7 +286,19 @@ class _CVODEIntegrator(_Integrator):
         self.events.clear()
         t_old = self.t
         tstop = self.t_bound if math.isfinite(self.t_bound) else None
-        res = self.solver.step(min(toward, tstop) if tstop is not None else toward, method="onestep", tstop=tstop)
+        target = min(toward, tstop) if tstop is not None else toward
+        if self._first:
+            # CVODE estimates its first step with a round-off bound that scales with the
+            # first tout: aim at the next kink, or 1 s ahead, never at the next output time,
+            # so that the solution does not depend on when it is observed
+            target = tstop if tstop is not None else self.t + 1.0
+        res = self.solver.step(target, method="onestep", tstop=tstop)
+        if res.success and float(res.t) == t_old and not self._first:
+            # after an interpolation (``at``) CVODE's one-step mode first hands back the
+            # current time once more without stepping (its last returned time is not t_n);
+            # counted as a step of zero length it had made the restart at a kink start
+            # from the wrong step size, and the solution depend on the output times
+            res = self.solver.step(target, method="onestep", tstop=tstop)
         self._status = int(res.status)
         if not res.success:
             return res.message
