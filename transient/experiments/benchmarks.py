@@ -273,10 +273,11 @@ def reference(eq, state, t_end, times=(), *, t_start=0.0) -> Run:
     reference of S(t) on the state's grid.
 
     On the default start-up (64 cells, to 5 s) it agrees with Radau at rtol 1e-11 to
-    ≤ 8e-14 of S at 0.1, 0.3, 1 and 5 s; on 16 cells to 2.7e-12 (tests/test_solvers.py). BDF, the reference before, cannot get there: at rtol 1e-10 (to 1 s) it was
-    1.2e-10 off at 0.3 s, and at 1e-9 (to 5 s; tighter, its step collapses on the settled
-    flow, whose rates carry ~3e-13 of round-off noise) 8.5e-10 off, which had been quoted
-    as the explicit solver's error (docs/performance.md §4).
+    ≤ 8e-14 of S at 0.1, 0.3, 1 and 5 s; on 16 cells to 2.7e-12 (tests/test_solvers.py).
+    BDF, the reference before, cannot get there: at rtol 1e-10 (to 1 s) it was 1.2e-10 off
+    at 0.3 s, and at 1e-9 (to 5 s; tighter, its step collapses on the settled flow, whose
+    rates carry ~3e-13 of round-off noise) 8.5e-10 off, which had been quoted as the
+    explicit solver's error (docs/performance.md §4).
     """
     return run_bdf(eq, state, t_end, times, rtol=1e-10, cls=RadauSolver, name="Radau-ref", t_start=t_start)
 

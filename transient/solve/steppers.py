@@ -295,9 +295,8 @@ class _CVODEIntegrator(_Integrator):
         res = self.solver.step(target, method="onestep", tstop=tstop)
         if res.success and float(res.t) == t_old and not self._first:
             # after an interpolation (``at``) CVODE's one-step mode first hands back the
-            # current time once more without stepping (its last returned time is not t_n);
-            # counted as a step of zero length it had made the restart at a kink start
-            # from the wrong step size, and the solution depend on the output times
+            # current time once more without stepping (its last returned time is not t_n),
+            # which was counted as a step of zero length
             res = self.solver.step(target, method="onestep", tstop=tstop)
         self._status = int(res.status)
         if not res.success:
