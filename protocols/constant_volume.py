@@ -38,7 +38,7 @@ About 5 minutes (≈ 4.4 min of steady curves, ≈ 20 s of transient runs).
 Whole script (--part all, the default): about 5–6 minutes on a 2-core machine (measured
 6.4 min on a machine loaded by other sessions: 57 s complete part, 262 s steady curves, 52 s
 transient points, 30 s of which the first use of the locked layer compiling into a cold numba
-cache; the script prints the measured times). ``--quick``: 4 speeds per curve, 2 transient points per figure (~2 min).
+cache; the script prints the measured times; the complete part alone 26 s on the quiet machine). ``--quick``: 4 speeds per curve, 2 transient points per figure (~2 min).
 
 Usage::
 

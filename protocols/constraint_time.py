@@ -12,7 +12,8 @@ the settled M_s/M_T, steps and run time per τ_G, the first-order extrapolation 
 smallest τ_G that settle, and the relative error of each against it; at τ_G = 1e-6 s, and
 at 3e-4 and 1e-3 s, a first step after a restart at the jump fails (reported, not used).
 
-Runs in about 35 s (whole process on a 2-core machine; the two failing τ_G take 14 s each). Writes outputs/constraint_time.csv and
+Runs in about 8 s (7.5 s whole process on the quiet 2-core machine; the two failing τ_G
+take 1.6 s and 0.6 s). Writes outputs/constraint_time.csv and
 outputs/constraint_time.png.
 """
 

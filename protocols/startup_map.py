@@ -11,10 +11,10 @@ the slow-ramp asymptote) as a dashed plateau and the paper's §3.3 values as ope
 
 Every point is a member of one sweep (transient.experiments.sweep, docs/sweeps.md; its text is
 transient.experiments.startup.map_sweep_text): 2 packings × 2 N × 3 u_L × 9 t_r = 108 members
-of 24 cells, all of which settle. Measured as a whole process on the 2-core machine with one
-worker (``--workers 1``) while other jobs ran: 22 min for the 108 members, compilation
-included (0.2–48 s for an overconsolidated member or a slow ramp, 1–83 s for a loose packing
-with a fast ramp; docs/startup.md). ``--quick`` (overconsolidated, 160 Pa, 1 m/s, 3 ramp times) takes 12 s once
+of 24 cells, all of which settle. Measured as a whole process on the quiet 2-core machine
+with two workers (the default): 10 min (618 s) for the 108 members, compilation included
+(0.15–42 s for an overconsolidated member or a slow ramp, 1–84 s for a loose packing with a
+fast ramp; docs/startup.md); 22 min with one worker while other jobs ran. ``--quick`` (overconsolidated, 160 Pa, 1 m/s, 3 ramp times) takes 12 s once
 compiled. Re-running the same command resumes an interrupted map and, once the
 package sources have changed, runs every member again.
 

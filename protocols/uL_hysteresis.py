@@ -8,9 +8,9 @@ quasi-static sequence of §3.3 (transient.partial.history) on the same axes (tra
 steady solver open and larger, so agreement shows as a dot in a ring): figure 9(a) at
 160 Pa and 9(b) at 1000 Pa. The hysteresis comes out of the interface law in time.
 
-Runs in about 10 s for both loads on 2 cores (the staircases 2.7 s at 160 Pa and 2.2 s at
-1000 Pa; 6.2 s whole process for ``--loads 160``; about a minute for both when numba's cache
-is cold; ``--quick``: 4 levels each way, 2 s at 160 Pa).
+Runs in about 9 s for both loads on 2 cores (8.5 s whole process; the staircases 2.4 s at
+160 Pa and 2.1 s at 1000 Pa; 5.8 s whole process for ``--loads 160``; about a minute for
+both when numba's cache is cold; ``--quick``: 4 levels each way, 1.7–2.7 s at 160 Pa).
 Writes outputs/uL_hysteresis_N<N>.nc (levels and time series) and .png.
 """
 

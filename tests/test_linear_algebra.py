@@ -5,6 +5,8 @@ what is computed: the banded LU factors the same matrix as SuperLU, and the colo
 Jacobian is the column-by-column one wherever the columns' reach is what the colouring
 assumes (docs/performance.md §3, docs/numerics.md §5)."""
 
+import json
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -221,3 +223,71 @@ def test_a_singular_newton_matrix_fails_as_superlu_does():
     LU = ode.lu(ode.I - c * ode.J)
     b = np.arange(2.0 * K)
     assert np.allclose(ode.solve_lu(LU, b), b / 0.5)  # I − c·(J/2) = I/2
+
+
+def test_dense_lapack_staircase_is_scipys_to_the_last_bit(monkeypatch):
+    """The locked layer's dense Newton matrix through LAPACK directly (``dense_bdf``) and
+    through scipy's ``lu_factor``/``lu_solve``: a staircase (held, yielding, redepositing;
+    12 cells) takes the same steps to the same states, bit for bit (the same LAPACK
+    routines on the same matrices)."""
+    import transient.solve.steppers as stp
+
+    levels = [0.05, 1.0, 0.05]
+
+    def run():
+        return run_staircase(GLASS, uL_levels=levels, N_levels=[160.0] * 3, points=12, ramp=2.0, t_level=6.0)
+
+    calls = []
+    real = stp.dense_bdf
+    monkeypatch.setattr(stp, "dense_bdf", lambda ode: (calls.append(1), real(ode)))
+    a = run()
+    assert calls  # the locked layer's BDF took the direct path
+    monkeypatch.setattr(stp, "dense_bdf", lambda ode: None)  # scipy's own lu_factor/lu_solve
+    b = run()
+    assert [l.steps for l in a.levels] == [l.steps for l in b.levels]
+    for k in ("t", "M_s", "S", "H"):
+        assert np.array_equal(a.series[k], b.series[k]), k
+    assert a.levels[1].M_s > 2 * a.levels[0].M_s  # the middle level yielded
+
+
+def test_dense_lapack_volume_mode_is_scipys_to_the_last_bit(monkeypatch):
+    """Constant volume (N couples every cell: a dense Jacobian) with the direct dense LU and
+    with scipy's: the same records to the last bit."""
+    from pathlib import Path
+
+    import transient
+    import transient.solve.steppers as stp
+
+    scene = Path(__file__).resolve().parents[1] / "protocols" / "scenes" / "volume_glass.toml"
+    sets = ["run.points=8", "run.until=0.3"]
+    a = transient.run(str(scene), sets=sets)
+    assert json.loads(a.dataset.attrs["solver_stats"])["linear_solver"] == "lapack-dense"
+    monkeypatch.setattr(stp, "dense_bdf", lambda ode: None)
+    b = transient.run(str(scene), sets=sets)
+    for k in ("S", "N", "u", "T"):
+        assert np.array_equal(a.dataset[k].values, b.dataset[k].values), k
+    assert a.dataset["N"].values[-1] > 0
+
+
+def test_dense_lapack_hands_what_it_does_not_cover_to_scipy():
+    """Non-finite matrix or right-hand side: the same ValueError as scipy's lu_factor and
+    lu_solve; a singular matrix: scipy's LinAlgWarning and its factors; a regular one is
+    solved, and every factorisation is counted."""
+    from types import SimpleNamespace
+
+    from scipy.linalg import LinAlgWarning
+
+    from transient.solve.banded import dense_bdf
+
+    ode = SimpleNamespace(nlu=0)
+    dense_bdf(ode)
+    A = np.array([[2.0, 1.0], [1.0, 3.0]])
+    LU = ode.lu(A.copy())
+    assert np.allclose(A @ ode.solve_lu(LU, np.array([1.0, 2.0])), [1.0, 2.0])
+    with pytest.raises(ValueError, match="infs or NaNs"):
+        ode.lu(np.array([[1.0, np.nan], [0.0, 1.0]]))
+    with pytest.raises(ValueError, match="infs or NaNs"):
+        ode.solve_lu(LU, np.array([np.inf, 0.0]))
+    with pytest.warns(LinAlgWarning, match="Singular"):
+        ode.lu(np.zeros((2, 2)))
+    assert ode.nlu == 3  # the regular, the non-finite and the singular matrix

@@ -119,6 +119,25 @@ def test_wall_solve_fallbacks_meet_the_conditions_where_newton_cannot():
     assert abs(res[W_R_ENERGY]) <= 1e-9 * res[W_SCALE_ENERGY]
 
 
+@pytest.mark.parametrize("bad", ["U", "sig", "u1", "T1", "nu2", "y2"])
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_wall_solve_fails_at_once_on_a_non_finite_input(bad, value):
+    """A non-finite input (a trial state whose rates overflowed) is a failed solve with NaN
+    results, whatever the guess; the same call with the finite input solves."""
+    U, sig, c1, c2, y1, y2 = wall_case(False, 1.2)
+    args = {"U": U, "sig": sig, "y1": y1, "y2": y2}
+    c1b, c2b = c1.copy(), c2.copy()
+    if bad in args:
+        args[bad] = value
+    else:
+        (c1b if bad[-1] == "1" else c2b)[{"u": 0, "T": 1, "n": 2}[bad[0]]] = value
+    res = np.zeros(NWALL)
+    uw, Tw, ok = wall_solve(False, args["U"], args["sig"], c1b, c2b, args["y1"], args["y2"], P, res,
+                            np.array([0.9, 2e-3, c1[2]]))
+    assert not ok and math.isnan(uw) and math.isnan(Tw) and np.isnan(res).all()
+    assert wall_solve(False, U, sig, c1, c2, y1, y2, P, np.zeros(NWALL), np.zeros(3))[2]
+
+
 def test_collisional_work_is_simpson_exact_for_a_quadratic_integrand():
     """cell_work integrates μ_c γ̇² over a cell by Simpson's rule on the faces and the centre.
     With μ_c the same at the faces and the centre (uniform T and ν) and γ̇ linear across the

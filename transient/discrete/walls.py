@@ -301,7 +301,15 @@ def wall_solve(top, U, sig, f1v, f2v, y1, y2, P, res, guess):
     T_w > 0 (most evaluations are near the previous one), otherwise from the nearest cell.
     The conditions have one root and Newton stops on a step below 1e-13, so a warm start
     changes the answer only at round-off; if the warm Newton fails, the cold one is tried
-    before the bracketed solves, so which fallback answers does not depend on the guess."""
+    before the bracketed solves, so which fallback answers does not depend on the guess.
+    Non-finite inputs (a trial state whose rates overflowed) fail at once, with NaN in
+    ``res``: every iteration below would run to its limit on them."""
+    if not (math.isfinite(U) and math.isfinite(sig) and math.isfinite(y1) and math.isfinite(y2)
+            and math.isfinite(f1v[0]) and math.isfinite(f1v[1]) and math.isfinite(f1v[2])
+            and math.isfinite(f2v[0]) and math.isfinite(f2v[1]) and math.isfinite(f2v[2])):
+        for k in range(res.size):
+            res[k] = math.nan
+        return math.nan, math.nan, False
     uw = f1v[0]
     lw = math.log(max(f1v[1], 1e-300))
     if P[SW_SLIP] < 0.5:

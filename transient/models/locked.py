@@ -869,6 +869,7 @@ class LockedLayerPDE(ShearModel):
         #: G where the moving set in force was entered (Pa; see ``_limit_rate``)
         self.G0 = 0.0
         self._t_end = math.inf  # see begin_interval
+        self._drive_memo = None  # see _drive
         self._held_offset = np.zeros(2)  # see event_functions
         self.T_in = float(T_in)
         self.P = param_vector(mat, physics, bottom="interface")
@@ -937,10 +938,19 @@ class LockedLayerPDE(ShearModel):
         (the limit's interface speed and its events depend on dN/dt and du_L/dt)."""
         self._t_end = float(t1)
 
+    def _drive(self, t, left):
+        # N, dN/dt, u_L, du_L/dt at t: the Newton iterations, the event functions and the
+        # Jacobian of one step all ask for the same t, and the histories are immutable
+        m = self._drive_memo
+        if m is not None and m[0] == t and m[1] == left and m[2] is self.N and m[3] is self.u_L:
+            return m[4]
+        v = (self.N(t, left), self.N.slope(t, left), self.u_L(t, left), self.u_L.slope(t, left))
+        self._drive_memo = (t, left, self.N, self.u_L, v)
+        return v
+
     def _args(self, t, bins=None, law=None, G0=None):
         nu, kind = (self.locked.nu, self.locked.kind) if bins is None else bins
-        left = t >= self._t_end
-        return (self.N(t, left), self.N.slope(t, left), self.u_L(t, left), self.u_L.slope(t, left), self.P,
+        return (*self._drive(t, t >= self._t_end), self.P,
                 self.mat.M_T, self.M_seed,
                 self.law if law is None else law, self.yield_time if self.law == LAW_RATE else self.tau_G,
                 self.G0 if G0 is None else G0, self.T_in, nu, kind, self.locked.dmb, self.lawp,

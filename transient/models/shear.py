@@ -100,9 +100,13 @@ class GranularShearPDE(ShearModel):
         volume = self.mode == "volume"
         N, uL = self.N, self.u_L
 
+        drive = [None, 0.0, 0.0, 0.0]  # t, N, dN/dt, u_L: a step's Newton iterations share t
+
         def fun(t, y):
             out = np.empty(2 * K)
-            ok = op.evaluate(y[:K], y[K:], dm, N(t), N.slope(t), uL(t), 0.0, P, out[:K], out[K:], D)
+            if drive[0] != t:
+                drive[:] = t, N(t), N.slope(t), uL(t)
+            ok = op.evaluate(y[:K], y[K:], dm, drive[1], drive[2], drive[3], 0.0, P, out[:K], out[K:], D)
             if not ok:
                 out[:] = np.nan
             return out

@@ -1,4 +1,4 @@
-"""Banded linear algebra for the Newton iterations of the implicit steppers.
+"""Banded (and dense) LAPACK linear algebra for the Newton iterations of the implicit steppers.
 
 The unknowns of a model are stored field by field (u of every cell, then ln T of every
 cell, then the extra unknowns), which makes a nearest-neighbour Jacobian a matrix of
@@ -13,6 +13,12 @@ matrix with scipy.sparse arithmetic on every refactorisation. On the default sta
 hooks (``J``, ``I``, ``lu``, ``solve_lu``: the attributes scipy's BDF uses for exactly
 this) for the banded ones; the integration formulas, error control and step selection
 stay scipy's.
+
+:func:`dense_bdf` does the same for a dense Jacobian (a locked layer, constant volume):
+it calls LAPACK's ``dgetrf``/``dgetrs`` directly, the routines scipy's ``lu_factor`` and
+``lu_solve`` call, without their array checks and batching wrappers (a 49×49 solve, a
+locked layer of 24 cells, costs 3 µs through LAPACK and 26 µs through ``lu_solve``; the
+160 Pa staircase makes 6,093). The factors and solutions are the same to the last bit.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["interleaving", "half_bandwidths", "BandPlan", "band_plan", "banded_bdf", "MAX_BAND"]
+__all__ = ["interleaving", "half_bandwidths", "BandPlan", "band_plan", "banded_bdf", "dense_bdf", "MAX_BAND"]
 
 #: largest half-bandwidth (interleaved) for which the banded LU is used; wider patterns
 #: (a locked layer's extra unknowns couple to every cell) stay with SuperLU
@@ -159,3 +165,32 @@ def banded_bdf(ode, plan: BandPlan, jac) -> None:
     ode.I = _Identity()
     ode.lu, ode.solve_lu = lu, solve_lu
     ode.LU = None
+
+
+def dense_bdf(ode) -> None:
+    """Make the scipy BDF object ``ode``, whose Jacobian is a dense array, factor and solve
+    its Newton matrix through LAPACK's ``dgetrf``/``dgetrs`` directly. Anything the direct
+    calls do not cover the way scipy does (a non-finite matrix or right-hand side, a
+    singular matrix) goes to scipy's ``lu_factor``/``lu_solve``, so that such a step raises,
+    warns or fails exactly as before."""
+    from scipy.linalg import lu_factor, lu_solve
+
+    getrf, getrs = lapack.dgetrf, lapack.dgetrs
+    isfinite = np.isfinite
+
+    def lu(A):
+        ode.nlu += 1
+        if A.dtype == np.float64 and isfinite(A).all():
+            lu_, piv, info = getrf(A, overwrite_a=0)
+            if info == 0:
+                return lu_, piv
+        return lu_factor(A, overwrite_a=True)
+
+    def solve_lu(LU, b):
+        if b.dtype == np.float64 and isfinite(b).all():
+            x, info = getrs(LU[0], LU[1], b, overwrite_b=1)
+            if info == 0:
+                return x
+        return lu_solve(LU, b, overwrite_b=True)
+
+    ode.lu, ode.solve_lu = lu, solve_lu

@@ -44,7 +44,7 @@ from scipy.integrate import BDF, Radau
 from scipy.optimize import brentq
 
 from . import stop
-from .banded import band_plan, banded_bdf, half_bandwidths, interleaving
+from .banded import band_plan, banded_bdf, dense_bdf, half_bandwidths, interleaving
 from .problem import Problem, UnsupportedPDE, generic_problem, model_problem
 
 __all__ = ["BDFSolver", "RadauSolver", "CVODESolver", "SolverFailure", "UnsupportedPDE"]
@@ -164,7 +164,7 @@ class _ScipyIntegrator(_Integrator):
     """scipy's BDF/Radau, with the Newton counters above."""
 
     def __init__(self, cls, fun, jac, t, y, t_bound, rtol, atol, max_step, first_step, info, method,
-                 band=None):
+                 band=None, direct=True):
         self.jac_times = []
         self.info = info
         self.method = method
@@ -179,6 +179,12 @@ class _ScipyIntegrator(_Integrator):
                        vectorized=False, **kw)
         if band is not None and method == "BDF":
             banded_bdf(self.ode, band, jac_counted)
+            info["linear_solver"] = "band"
+        elif direct and method == "BDF" and isinstance(self.ode.J, np.ndarray):
+            dense_bdf(self.ode)
+            info["linear_solver"] = "lapack-dense"
+        else:
+            info["linear_solver"] = "lu_factor" if isinstance(self.ode.J, np.ndarray) else "superlu"
         self._nlu = 0
         self._dense = None
 
@@ -382,9 +388,11 @@ class BDFSolver(SolverBase):
             first_step: first step, s (default: the stepper's own estimate)
             backend: py-pde backend compiling the rate of a PDE that is not a model
                 ("auto": numba where possible)
-            banded: factor BDF's Newton matrix with LAPACK's banded LU in the interleaved
-                order where the pattern allows (:mod:`transient.solve.banded`; the info key
-                ``linear_solver`` says which was used); False: SuperLU, as scipy does
+            banded: factor BDF's Newton matrix through LAPACK directly: the banded LU in the
+                interleaved order where the pattern allows, the dense LU (``dgetrf``) where
+                the Jacobian is dense (:mod:`transient.solve.banded`); False: scipy's own
+                SuperLU or ``lu_factor``. The info key ``linear_solver`` says which ran:
+                "band", "lapack-dense", "superlu" or "lu_factor"
         """
         super().__init__(pde, backend=backend)
         self.rtol = rtol
@@ -415,9 +423,8 @@ class BDFSolver(SolverBase):
                                              problem.ncells,
                                              problem.n_extra - problem.cell_blocks * problem.ncells))
             band = self._band[2]
-        self.info["linear_solver"] = "band" if band is not None else "superlu"
         return _ScipyIntegrator(cls, fun, jac, t, y, t_bound, self.rtol, problem.atol, self.max_step, first,
-                                self.info, self.method, band)
+                                self.info, self.method, band, self.banded)
 
     def make_stepper(self, state, dt=None):
         """Stepping function advancing ``state`` from t_start to t_end (s); see module docstring."""
@@ -437,7 +444,7 @@ class BDFSolver(SolverBase):
         def fun(t, y):
             info["nfev"] += 1
             out = fun_p(t, y)
-            finite = bool(np.isfinite(out[0]))
+            finite = math.isfinite(out[0])
             if not finite:  # the PDE marks a failed evaluation with NaN rates
                 info["failed_evaluations"] += 1
                 _LAST_RATES["y"] = y.copy()
