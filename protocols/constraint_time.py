@@ -13,7 +13,7 @@ smallest τ_G that settle, and the relative error of each against it; at τ_G = 
 at 3e-4 and 1e-3 s, a first step after a restart at the jump fails (reported, not used).
 
 Runs in about 8 s (7.5 s whole process on the quiet 2-core machine; the two failing τ_G
-take 1.6 s and 0.6 s). Writes outputs/constraint_time.csv and
+take 1.4 s and 0.6 s). Writes outputs/constraint_time.csv and
 outputs/constraint_time.png.
 """
 

@@ -23,15 +23,24 @@ def balance(nu, z, T, P):
     One fused evaluation: the cube root of g0 once, and N_f = exp(ln Fr − n z) (× the onset
     factor) from z = ln(ν0 − ν) directly; the derivative reuses both.
     The same formulas as closures.f1_s/df1_s/Nf_s/dNf_s (equal to round-off)."""
+    tot, dtot, _nf = balance_xf(nu, z, T, P, (nu / P[NU0]) ** (1.0 / 3.0))
+    return tot, dtot
+
+
+@jit
+def balance_xf(nu, z, T, P, x):
+    """(p_c + N_f, ∂(p_c + N_f)/∂ν, N_f) in Pa as :func:`balance`, from the cube root
+    x = (ν/ν0)^{1/3} computed by the caller (the operator's cell balance shares it with f1,
+    and takes N_f from here: :func:`frictional_stress` at a finite ν, the same operations)."""
     nu0 = P[NU0]
     rho = P[RHO]
     eta = P[ETA]
-    x = (nu / nu0) ** (1.0 / 3.0)
     g = 1.0 / (1.0 - x)
     gp = g * g * x / (3.0 * nu)
     tot = rho * nu * (1.0 + 4.0 * eta * nu * g) * T
     dtot = rho * (1.0 + 4.0 * eta * (2.0 * nu * g + nu * nu * gp)) * T
     fr = P[FR] if P[SW_FRICTION] > 0.5 else 0.0
+    nf = 0.0
     if fr > 0.0:
         numin = P[NUMIN]
         n = P[NEXP]
@@ -46,7 +55,7 @@ def balance(nu, z, T, P):
             nf = math.exp(math.log(fr) - n * z)
             tot += nf
             dtot += nf * n / (nu0 - nu)
-    return tot, dtot
+    return tot, dtot, nf
 
 
 #: below this ν a solve is never warm-started: z = ln(ν0 − ν) resolves ν only to ~1e-16
@@ -144,6 +153,8 @@ def solve_nu_warm(sigma, T, P, nu_guess):
 def dsigma_dnu(nu, T, P):
     """∂(p_c + N_f)/∂ν at fixed T, Pa."""
     return balance(nu, math.log(P[NU0] - nu), T, P)[1]
+
+
 
 
 @jit

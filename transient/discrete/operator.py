@@ -44,7 +44,7 @@ import math
 
 import numpy as np
 
-from ..physics.closures import f1_s, transport_s
+from ..physics.closures import f1_g, f1_s, g0_s, transport_s
 from ..physics.compiled import jit
 from .coulomb import sgn
 from .faces import interior_face
@@ -54,8 +54,8 @@ from .layout import (ALPHA, DIAM, EPS_G, ETA, GRAV, H_TARGET, MODE_VOLUME, N_LAS
                      R_DISS, R_GAMMA, R_HEAT, R_NF, R_NU, R_PC, R_Q, R_SCAL, R_T, R_TAU, R_TAUF, R_Y, RHO,
                      S_DB, S_DT, S_FAIL, S_H, S_N, S_NDOT, S_NUWB, S_NUWT, S_TWB, S_TWT, S_UWB, S_UWT, S_WB,
                      S_WT, SINPHI, SW_COMPRESSION, SW_GRADNU, TFLOOR)
-from .normal_stress import dsigma_dnu, frictional_stress, load_for_height, solve_nu_warm
-from .sources import cell_dissipation, cell_work, dissipation_per_mass
+from .normal_stress import balance_xf, dsigma_dnu, frictional_stress, load_for_height, solve_nu_warm
+from .sources import cell_dissipation, cell_work, cell_work_g, dissipation_per_mass, dissipation_per_mass_g
 from .walls import (NWALL, W_DISS, W_DUDY, W_NU, W_Q, W_SLIPWORK, W_TAU, W_TAUF, W_WORK,
                     wall_solve)
 
@@ -180,8 +180,9 @@ def face_fluxes(u, T, nu, dm, Ub, Ut, sig_top, sig_bottom, P, D):
             S[S_UWB], S[S_TWB], S[S_NUWB], S[S_DB], S[S_WB] = uw, Tw, res[W_NU], res[W_DISS], res[W_SLIPWORK]
     ecell = np.empty(K)
     for j in range(K):
-        heat[j] = cell_work(j, K, pf, gam, nu, T, dm, P)
-        ecell[j] = dissipation_per_mass(nu[j], T[j], P)
+        g = g0_s(nu[j], nu0)  # one cube root for both sources (powers were a tenth of the stepping)
+        heat[j] = cell_work_g(j, K, pf, gam, nu, T, dm, P, g)
+        ecell[j] = dissipation_per_mass_g(nu[j], T[j], P, g)
     for j in range(K):
         D[R_DISS, j] = dm * cell_dissipation(j, K, ecell, ediss, P)
     return ok
@@ -261,11 +262,13 @@ def evaluate(u, w, dm, N, Ndot, Ub, Ut, P, du, dw, D, Mdot=0.0, Tin=0.0):
         du[j] = (tau[j] - tau[j + 1]) / dm
         diss = D[R_DISS, j]
         E = q[j + 1] - q[j] + heat[j] - diss
-        fr1 = rho * f1_s(nj, eta, nu0)
+        x = (nj / nu0) ** (1.0 / 3.0)  # one cube root for f1 and ∂σ/∂ν
+        fr1 = rho * f1_g(nj, eta, 1.0 / (1.0 - x))
         pc = fr1 * Tj
         D[R_PC, j] = pc
-        D[R_NF, j] = frictional_stress(nj, P)
-        signu = dsigma_dnu(nj, Tj, P)
+        # ∂σ/∂ν and N_f from one balance (its N_f is frictional_stress's, but for a NaN ν)
+        _tot, signu, nf = balance_xf(nj, math.log(nu0 - nj), Tj, P, x)
+        D[R_NF, j] = nf if nj == nj else frictional_stress(nj, P)
         dsig[j] = signu
         fr1c[j] = fr1
         c = pc / (rho * nj * nj * signu) if P[SW_COMPRESSION] > 0.5 else 0.0

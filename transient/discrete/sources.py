@@ -14,9 +14,23 @@ from __future__ import annotations
 
 import math
 
-from ..physics.closures import f2_s, f5_s
+from ..physics.closures import f2_g, f5_g, g0_s
 from ..physics.compiled import jit
 from .layout import ALPHA, DIAM, ETA, NU0, RHO, SOURCES_2ND, TFLOOR
+
+
+@jit
+def _cell_work_2nd(j, K, pf, nu, dm, P):
+    """The trapezoid split of each face's μ_c γ̇² Δy half and half between its cells
+    (P[SOURCES_2ND], kept for comparison; see :func:`cell_work`), W/m²."""
+    rho = P[RHO]
+    hw = 0.5 * dm / (rho * nu[j])  # the half cell next to a wall face
+    w = pf[0] * hw if j == 0 else 0.25 * pf[j] * dm / rho * (1.0 / nu[j - 1] + 1.0 / nu[j])
+    if j == K - 1:
+        w += pf[K] * hw
+    else:
+        w += 0.25 * pf[j + 1] * dm / rho * (1.0 / nu[j] + 1.0 / nu[j + 1])
+    return w
 
 
 @jit
@@ -29,25 +43,34 @@ def cell_work(j, K, pf, gam, nu, T, dm, P):
     lower plate 50 % too much heat where γ̇ falls linearly to zero there (1/2 against
     the exact 1/3 of μ_c a² h³), and the 11-cell terminus came out 1.1 % slow (0.19 %
     with this rule and :func:`cell_dissipation`)."""
-    rho = P[RHO]
     if P[SOURCES_2ND] > 0.5:
-        hw = 0.5 * dm / (rho * nu[j])  # the half cell next to a wall face
-        w = pf[0] * hw if j == 0 else 0.25 * pf[j] * dm / rho * (1.0 / nu[j - 1] + 1.0 / nu[j])
-        if j == K - 1:
-            w += pf[K] * hw
-        else:
-            w += 0.25 * pf[j + 1] * dm / rho * (1.0 / nu[j] + 1.0 / nu[j + 1])
-        return w
+        return _cell_work_2nd(j, K, pf, nu, dm, P)
+    return cell_work_g(j, K, pf, gam, nu, T, dm, P, g0_s(nu[j], P[NU0]))
+
+
+@jit
+def cell_work_g(j, K, pf, gam, nu, T, dm, P, g):
+    """:func:`cell_work` with g = g0(ν_j) computed by the caller (the operator's cell loop
+    shares its cube root with the dissipation)."""
+    if P[SOURCES_2ND] > 0.5:
+        return _cell_work_2nd(j, K, pf, nu, dm, P)
+    rho = P[RHO]
     hj = dm / (rho * nu[j])
     gc = 0.5 * (gam[j] + gam[j + 1])
-    muc = rho * P[DIAM] * math.sqrt(T[j] + P[TFLOOR]) * f2_s(nu[j], P[ETA], P[ALPHA], P[NU0])
+    muc = rho * P[DIAM] * math.sqrt(T[j] + P[TFLOOR]) * f2_g(nu[j], P[ETA], P[ALPHA], g)
     return hj * (pf[j] + 4.0 * muc * gc * gc + pf[j + 1]) / 6.0
 
 
 @jit
 def dissipation_per_mass(nu, T, P):
     """Collisional dissipation per unit mass f5 T^{3/2}/(d ν) (W/kg) at (ν, T)."""
-    return f5_s(nu, P[ETA], P[NU0]) * T * math.sqrt(T + P[TFLOOR]) / (P[DIAM] * nu)
+    return dissipation_per_mass_g(nu, T, P, g0_s(nu, P[NU0]))
+
+
+@jit
+def dissipation_per_mass_g(nu, T, P, g):
+    """:func:`dissipation_per_mass` with g = g0(ν) computed by the caller."""
+    return f5_g(nu, P[ETA], g) * T * math.sqrt(T + P[TFLOOR]) / (P[DIAM] * nu)
 
 
 @jit

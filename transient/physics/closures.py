@@ -53,8 +53,14 @@ def d2g0_s(nu, nu0):
 
 
 @jit
+def f1_g(nu, eta, g):
+    """f1 at ν from g = g0(ν) computed by the caller (the operator's cells share one cube root)."""
+    return nu * (1.0 + 4.0 * eta * nu * g)
+
+
+@jit
 def f1_s(nu, eta, nu0):
-    return nu * (1.0 + 4.0 * eta * nu * g0_s(nu, nu0))
+    return f1_g(nu, eta, g0_s(nu, nu0))
 
 
 @jit
@@ -64,12 +70,17 @@ def df1_s(nu, eta, nu0):
 
 
 @jit
-def f2_s(nu, eta, alpha, nu0):
-    g = g0_s(nu, nu0)
+def f2_g(nu, eta, alpha, g):
+    """f2 at ν from g = g0(ν) computed by the caller."""
     k2 = (2.0 + alpha) * 5.0 * SQRT_PI / (288.0 * eta * (2.0 - eta))
     a = 1.0 / g + 1.6 * eta * nu
     b = 1.0 + 1.6 * eta * (3.0 * eta - 2.0) * nu * g
     return k2 * a * b + (2.0 + alpha) * 8.0 * eta * nu * nu * g / (15.0 * SQRT_PI)
+
+
+@jit
+def f2_s(nu, eta, alpha, nu0):
+    return f2_g(nu, eta, alpha, g0_s(nu, nu0))
 
 
 @jit
@@ -133,8 +144,14 @@ def df4_s(nu, eta, nu0):
 
 
 @jit
+def f5_g(nu, eta, g):
+    """f5 at ν from g = g0(ν) computed by the caller."""
+    return 48.0 / SQRT_PI * eta * (1.0 - eta) * nu * nu * g
+
+
+@jit
 def f5_s(nu, eta, nu0):
-    return 48.0 / SQRT_PI * eta * (1.0 - eta) * nu * nu * g0_s(nu, nu0)
+    return f5_g(nu, eta, g0_s(nu, nu0))
 
 
 @jit
