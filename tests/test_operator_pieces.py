@@ -138,6 +138,33 @@ def test_wall_solve_fails_at_once_on_a_non_finite_input(bad, value):
     assert wall_solve(False, U, sig, c1, c2, y1, y2, P, np.zeros(NWALL), np.zeros(3))[2]
 
 
+@pytest.mark.parametrize("onset", [{}, {"nu_min": 0.5, "m_onset": 2.0}])
+def test_shared_cube_roots_give_the_separate_functions_bits(onset):
+    """The operator's cell loops share one cube root (and N_f) between closures: every
+    shared form returns exactly what the separate function does, at ν from dilute to
+    within 1e-6 of close packing (the claim that the speed-up changed no bit)."""
+    from transient.discrete.normal_stress import balance_xf
+    from transient.discrete.sources import cell_work_g, dissipation_per_mass_g
+
+    Pv = param_vector(material("glass", **onset), Physics())
+    rng = np.random.default_rng(7)
+    nu0 = Pv[L.NU0]
+    nus = np.concatenate([rng.uniform(1e-3, nu0 - 1e-3, 200), nu0 - np.geomspace(1e-3, 1e-6, 8)])
+    K = 3
+    pf, gam = rng.uniform(0, 10, K + 1), rng.uniform(-50, 50, K + 1)
+    for nu in nus:
+        T = float(rng.uniform(1e-8, 1e-1))
+        x = (nu / nu0) ** (1.0 / 3.0)
+        g = 1.0 / (1.0 - x)
+        assert g == cl.g0_s(nu, nu0)
+        assert cl.f1_g(nu, Pv[L.ETA], g) == cl.f1_s(nu, Pv[L.ETA], nu0)
+        _tot, dsig, nf = balance_xf(nu, math.log(nu0 - nu), T, Pv, x)
+        assert dsig == dsigma_dnu(nu, T, Pv) and nf == frictional_stress(nu, Pv)
+        assert dissipation_per_mass_g(nu, T, Pv, g) == dissipation_per_mass(nu, T, Pv)
+        nuc, Tc = np.full(K, nu), np.full(K, T)
+        assert cell_work_g(1, K, pf, gam, nuc, Tc, 0.5, Pv, g) == cell_work(1, K, pf, gam, nuc, Tc, 0.5, Pv)
+
+
 def test_collisional_work_is_simpson_exact_for_a_quadratic_integrand():
     """cell_work integrates μ_c γ̇² over a cell by Simpson's rule on the faces and the centre.
     With μ_c the same at the faces and the centre (uniform T and ν) and γ̇ linear across the
