@@ -43,8 +43,6 @@ def cell_work(j, K, pf, gam, nu, T, dm, P):
     lower plate 50 % too much heat where γ̇ falls linearly to zero there (1/2 against
     the exact 1/3 of μ_c a² h³), and the 11-cell terminus came out 1.1 % slow (0.19 %
     with this rule and :func:`cell_dissipation`)."""
-    if P[SOURCES_2ND] > 0.5:
-        return _cell_work_2nd(j, K, pf, nu, dm, P)
     return cell_work_g(j, K, pf, gam, nu, T, dm, P, g0_s(nu[j], P[NU0]))
 
 

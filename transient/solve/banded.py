@@ -17,8 +17,9 @@ stay scipy's.
 :func:`dense_bdf` does the same for a dense Jacobian (a locked layer, constant volume):
 it calls LAPACK's ``dgetrf``/``dgetrs`` directly, the routines scipy's ``lu_factor`` and
 ``lu_solve`` call, without their array checks and batching wrappers (a 49×49 solve, a
-locked layer of 24 cells, costs 3 µs through LAPACK and 26 µs through ``lu_solve``; the
-160 Pa staircase makes 6,093). The factors and solutions are the same to the last bit.
+locked layer of 24 cells, costs 2.7 µs through LAPACK and 17 µs through ``lu_solve``,
+``protocols/bench_lu.py``; the 160 Pa staircase makes 6,093). The factors and solutions are
+the same to the last bit.
 """
 
 from __future__ import annotations
