@@ -318,6 +318,25 @@ def test_a_signal_while_the_records_are_written_loses_nothing(tmp_path, monkeypa
     assert res.status == "finished"
     ds = netcdf.open_dataset(tmp_path / "w.nc")
     assert ds.sizes["time"] == 21 and float(ds.time[-1]) == pytest.approx(0.2)
+    # the late signal does not stand for the next integration of the process
+    from transient.solve import stop
+
+    assert stop.requested() is None
+    stop.check()
+
+
+def test_a_wall_limit_ends_with_its_run(tmp_path):
+    """run.wall_limit is a deadline of that run only: once it has returned, no deadline
+    is left to stop a later integration in the same process (a notebook, a test)."""
+    from transient.experiments.run import run_scene
+    from transient.io.scene import load_scene
+    from transient.solve import stop
+
+    sc = load_scene(text=QUICK, sets=["run.until=0.1", "run.points=8", "run.wall_limit=1e-3"])
+    res = run_scene(sc, tmp_path / "w.nc", progress=False, figure=False)
+    assert res.status == "interrupted" and res.summary["stop_reason"] == "wall-time limit"
+    assert stop.requested() is None
+    stop.check()
 
 
 # ------------------------------------------------------------------------------------

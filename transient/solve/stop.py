@@ -112,8 +112,9 @@ def handling_signals(announce=None):
     """Within the block, SIGINT, SIGTERM and SIGHUP request a stop instead of raising.
 
     ``announce(message)`` is called on the first signal (e.g. to print that the run is
-    stopping and writing what it computed) and again on later ones. Outside the main
-    thread signals cannot be handled; the block then changes nothing.
+    stopping and writing what it computed) and again on later ones. Leaving the outermost
+    block forgets the request and any deadline. Outside the main thread signals cannot be
+    handled; the block then changes nothing.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -144,6 +145,10 @@ def handling_signals(announce=None):
         _REQ.depth -= 1
         for sig, h in old.items():
             signal.signal(sig, h)
+        if _REQ.depth == 0:
+            # the run has read its stop reason inside the block; a request or deadline left
+            # standing would stop the next integration of this process at its first step
+            clear()
 
 
 def is_interrupt(err: BaseException) -> bool:
